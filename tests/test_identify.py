@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -41,6 +42,12 @@ from soilpen.soil.presets import get_preset
 K_YIELD = 2.0
 PEAK_FACTOR = 1.3
 CALLS: list[float] = []
+#: Settings of every stand-in run, in order.
+SPECS: list[dict] = []
+#: The stand-in's plateau window, H/d (inside every velocity's final depth).
+WINDOW = (0.3, 0.6)
+#: The stand-in's force over a fixed window is this factor times its plateau force.
+WINDOW_FACTOR = 1.0
 
 
 def face_pressure(rho0, v):
@@ -57,11 +64,18 @@ def fake_worker(spec, run_dir):
     p = face_pressure(mat["density_kg_m3"], v)
     sig = float(evaluate_yield(yield_from_config(mat["yield_curve"]), p))
     CALLS.append(v)
-    return {"quasistationary_force_N": area * (p + K_YIELD * sig),
+    SPECS.append(s)
+    force = area * (p + K_YIELD * sig)
+    window = s.get("force_window_depth_ratio")
+    return {"quasistationary_force_N": force,
             "peak_force_N": PEAK_FACTOR * peak_force_1d_estimate(
                 mat["density_kg_m3"], mat["adiabat_intercept_m_s"], mat["adiabat_slope"], v,
                 area),
-            "mean_face_pressure_Pa": p, "plateau_found": True}
+            "mean_face_pressure_Pa": p, "plateau_found": True,
+            "plateau_depth_ratio": list(WINDOW), "force_window_depth_ratio": window,
+            # a different number over a fixed window, to see which one is used
+            "window_force_N": None if window is None else WINDOW_FACTOR * force,
+            "window_face_pressure_Pa": None if window is None else p}
 
 
 class Interrupt(KeyboardInterrupt):
@@ -165,6 +179,7 @@ def test_sequential_identification_recovers_nodes_of_stand_in(tmp_path):
     targets = [true_force(v) for v in VELOCITIES]
     ident = SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
                                      initial_slope=1.0, delta=delta)
+    SPECS.clear()
     out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache"))["mean"]
     assert out.all_converged
     for node, target in zip(out.nodes, targets, strict=True):
@@ -173,8 +188,51 @@ def test_sequential_identification_recovers_nodes_of_stand_in(tmp_path):
         tol = delta * target / (K_YIELD * AREA)
         assert abs(node.yield_stress_Pa - float(evaluate_yield(TRUE_YIELD, p))) <= tol
         assert 2 <= node.runs <= 14
+    # the first trial of each velocity runs the plateau rule to its final depth; the later
+    # ones are averaged over its window and end there
+    for v in VELOCITIES:
+        runs = [s for s in SPECS if s["velocity_m_s"] == v]
+        assert runs[0]["force_window_depth_ratio"] is None
+        assert runs[0]["final_depth_ratio"] == reversed_settings(v, cells_per_radius=4)[
+            "final_depth_ratio"]
+        for later in runs[1:]:
+            assert tuple(later["force_window_depth_ratio"]) == WINDOW
+            assert later["final_depth_ratio"] == WINDOW[1]
     curve = out.curve()
     assert curve.pressure_Pa[0] == 0.0 and curve.yield_stress_Pa[0] == 0.01e6
+
+
+def test_sequential_trials_share_the_first_trials_window(tmp_path, monkeypatch):
+    """After the first trial of a velocity the search is fed the force over that trial's
+    plateau window (``window_force_N``), not the later runs' own plateau rule: here the
+    stand-in's windowed force is 3 % above its plateau force, so the node must sit where
+    1.03 F(alpha) = F*."""
+    monkeypatch.setattr(sys.modules[__name__], "WINDOW_FACTOR", 1.03)
+    delta = 1e-4
+    velocities = (100.0, 275.0)
+    base = [reversed_settings(v, cells_per_radius=4) for v in velocities]
+    targets = [true_force(v) for v in velocities]
+    ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
+                                     sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta)
+    out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache"))["mean"]
+    assert out.all_converged
+    for node, target in zip(out.nodes, targets, strict=True):
+        assert node.runs >= 2
+        p = face_pressure(1720.0, node.velocity_m_s)
+        sigma = (target / 1.03 / AREA - p) / K_YIELD
+        assert node.force_N == pytest.approx(target, rel=delta)
+        assert abs(node.yield_stress_Pa - sigma) <= delta * target / (K_YIELD * AREA)
+    # without the fixed window every trial is read by its own plateau rule
+    SPECS.clear()
+    ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
+                                     sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta,
+                                     fixed_window=False)
+    out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache2"))["mean"]
+    assert all(s["force_window_depth_ratio"] is None for s in SPECS)
+    for node in out.nodes:
+        p = face_pressure(1720.0, node.velocity_m_s)
+        assert node.yield_stress_Pa == pytest.approx(float(evaluate_yield(TRUE_YIELD, p)),
+                                                     rel=1e-3)
 
 
 def test_sequential_rejects_unsorted_velocities():

@@ -185,6 +185,44 @@ def test_force_history_is_reproducible(tmp_path):
     assert read_summary(tmp_path / "a")["digest"] == read_summary(tmp_path / "b")["digest"]
 
 
+def test_fixed_force_window_gives_the_mean_over_it(tmp_path):
+    """``force_window_depth_ratio``: the summary's window force and face pressure are the
+    time means of the recorded history over that H/d window (checked against the history
+    itself), and the plateau rule's own window gives back its quasistationary force."""
+    settings = _settings(velocity_m_s=300.0, threads=1, force_window_depth_ratio=(0.1, 0.3))
+    res = run_reversed(settings, tmp_path / "a")
+    hist = read_history(tmp_path / "a" / "history.nc")
+    t = hist["time_s"].values
+    h = hist["depth_m"].values / D
+    for key, name in (("window_force_N", "force_N"), ("window_face_pressure_Pa",
+                                                        "face_pressure_Pa")):
+        y = hist[name].values
+        # the samples inside the window, with its ends interpolated (H = V t exactly)
+        t0, t1 = 0.1 * D / 300.0, 0.3 * D / 300.0
+        inside = (t > t0) & (t < t1)
+        tw = np.concatenate(([t0], t[inside], [t1]))
+        yw = np.concatenate(([np.interp(t0, t, y)], y[inside], [np.interp(t1, t, y)]))
+        assert res[key] == pytest.approx(np.trapezoid(yw, tw) / (t1 - t0), rel=1e-9)
+    assert res["force_window_depth_ratio"] == [0.1, 0.3]
+    assert h[-1] == pytest.approx(0.3)
+    # the plateau rule's window as the fixed one: the same force
+    h0, h1 = res["plateau_depth_ratio"]
+    again = run_reversed(_settings(velocity_m_s=300.0, threads=1,
+                                   force_window_depth_ratio=(h0, h1)), tmp_path / "b")
+    assert again["window_force_N"] == pytest.approx(res["quasistationary_force_N"], rel=1e-6)
+
+
+@pytest.mark.parametrize("window, message", [
+    ((0.2, 0.1), "0 <= start < end"),
+    ((-0.1, 0.2), "0 <= start < end"),
+    ((0.1, 0.5), "beyond final_depth_ratio"),
+])
+def test_bad_force_window_is_rejected_by_name(window, message):
+    with pytest.raises(ValueError, match="force_window_depth_ratio") as err:
+        _settings(velocity_m_s=300.0, force_window_depth_ratio=window)
+    assert message in str(err.value)
+
+
 # --------------------------------------------------------------------------- scenario registry
 
 def test_reversed_is_a_registered_scenario():

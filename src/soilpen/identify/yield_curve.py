@@ -173,6 +173,21 @@ def _force_of(result: Mapping[str, Any], key: str = "quasistationary_force_N") -
     return float(value)
 
 
+def _trial_window(result: Mapping[str, Any]) -> tuple[float, float] | None:
+    """The H/d window of a run's quasistationary force (its plateau, or the plateau rule's
+    estimate window), rounded to 1e-6 d so that specs and digests stay short and stable;
+    None when the run has no usable window."""
+    window = result.get("plateau_depth_ratio")
+    if window is None or len(window) != 2:
+        return None
+    h0, h1 = (float(x) for x in window)
+    if not (math.isfinite(h0) and math.isfinite(h1)):
+        return None
+    h0 = math.floor(h0 * 1e6) / 1e6
+    h1 = math.floor(h1 * 1e6) / 1e6
+    return (h0, h1) if h1 > h0 else None
+
+
 def objective(forces_N: Sequence[float], targets_N: Sequence[float]) -> float:
     """The paper's functional ``sum_i |F_i - F*_i| / |F*_i|`` [-] (section 1)."""
     f = np.asarray(forces_N, dtype=float)
@@ -342,7 +357,8 @@ class YieldNode:
     runs : int
         Runs of the slope search.
     plateau_found : bool
-        Whether the chosen run had a plateau (else its force is the rule's estimate).
+        Whether the velocity's first run, whose window all its trials share, had a plateau
+        (else the window is the plateau rule's estimate window).
     trials : list of (slope, force_N)
         Every evaluation of the search.
     """
@@ -430,12 +446,20 @@ class SequentialIdentification:
         Relative force tolerance (paper's delta), in (0, 1).
     label : str
         Name of the series ("mean", "lower", "upper").
+    fixed_window : bool
+        True (default): the first run of each velocity sets, by the plateau rule, the H/d window
+        over which every later trial at that velocity is averaged (``force_window_depth_ratio``,
+        and the later runs end at the window's end). The force is then a continuous function of
+        the slope, which a bracketing search needs: the plateau rule alone can choose windows
+        that differ by a tenth of a diameter between two neighbouring slopes, and the force jumps
+        by several per cent (docs/identification.md). False: every run by its own plateau rule.
     """
 
     def __init__(self, velocities_m_s: Sequence[float], targets_N: Sequence[float],
                  base_settings: Sequence[Mapping[str, Any]], material: GrigoryanSoil, *,
                  sigma0_Pa: float, initial_slope: float, delta: float, label: str = "mean",
-                 max_evaluations: int = 14, alpha_max: float = 50.0) -> None:
+                 max_evaluations: int = 14, alpha_max: float = 50.0,
+                 fixed_window: bool = True) -> None:
         v = [float(x) for x in velocities_m_s]
         t = [float(x) for x in targets_N]
         if not v:
@@ -456,8 +480,12 @@ class SequentialIdentification:
         self.label = label
         self.max_evaluations = int(max_evaluations)
         self.alpha_max = float(alpha_max)
+        self.fixed_window = bool(fixed_window)
         self.nodes: list[YieldNode] = []
         self._results: dict[float, dict[str, Any]] = {}
+        # H/d window of the current velocity's trials (set by its first run)
+        self._window: tuple[float, float] | None = None
+        self._first_plateau_found = False
         self._search = self._new_search(float(initial_slope))
         self._pending: tuple[float, dict[str, Any]] | None = None
 
@@ -487,7 +515,12 @@ class SequentialIdentification:
             if alpha is None:  # pragma: no cover - a finished search is closed in feed()
                 raise SimulationError("slope search finished without a node")
             i = len(self.nodes)
-            spec = reversed_spec(self.base_settings[i], self.material, self.trial_curve(alpha))
+            settings = dict(self.base_settings[i])
+            if self._window is not None:
+                # later trials: the first trial's window, and no record beyond it
+                settings["force_window_depth_ratio"] = list(self._window)
+                settings["final_depth_ratio"] = self._window[1]
+            spec = reversed_spec(settings, self.material, self.trial_curve(alpha))
             self._pending = (alpha, spec)
         return self._pending[1]
 
@@ -497,7 +530,13 @@ class SequentialIdentification:
             raise SimulationError(f"{self.label}: feed() without a pending run")
         alpha, _ = self._pending
         self._pending = None
-        force = _force_of(result)
+        if self._window is not None:
+            force = _force_of(result, "window_force_N")
+        else:
+            force = _force_of(result)
+            self._first_plateau_found = bool(result.get("plateau_found"))
+            if self.fixed_window:
+                self._window = _trial_window(result)
         self._results[alpha] = dict(result)
         self._search.feed(alpha, force)
         if self._search.finished:
@@ -508,7 +547,8 @@ class SequentialIdentification:
         alpha, force = search.best if not search.converged else search.points[-1]
         result = self._results[alpha]
         i = len(self.nodes)
-        p = result.get("mean_face_pressure_Pa")
+        windowed = result.get("force_window_depth_ratio") is not None
+        p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
         if p is None or not math.isfinite(float(p)):
             raise SimulationError(f"{self.label}: the run at {self.velocities_m_s[i]:g} m/s has "
                                   f"no mean face pressure ({result.get('plateau_reason')!r})")
@@ -525,8 +565,9 @@ class SequentialIdentification:
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
             slope=alpha, pressure_Pa=p, yield_stress_Pa=s_prev + alpha * (p - p_prev),
             converged=search.converged, status=search.status, runs=len(search.points),
-            plateau_found=bool(result.get("plateau_found")), trials=tuple(search.points)))
+            plateau_found=self._first_plateau_found, trials=tuple(search.points)))
         self._results = {}
+        self._window = None
         if not self.finished:
             # the next segment starts from this slope: the curve's slope changes slowly
             self._search = self._new_search(max(alpha, 1e-3))

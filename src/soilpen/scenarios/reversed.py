@@ -32,6 +32,7 @@ from pydantic import Field, field_validator, model_validator
 
 from soilpen.analysis.forces import (
     PAPER_SOUND_SPEED_M_S,
+    mean_over_window,
     normalized_force,
     peak_force,
     quasistationary_force,
@@ -82,6 +83,13 @@ class ReversedSettings(StrictModel):
         The run stops (MeshFailureError, "time step collapsed") when an accepted time step is
         shorter than this fraction of the initial CFL step: cells crushed at the head's rim
         would otherwise let a run crawl for hours (0 disables the check).
+    force_window_depth_ratio : (float, float), optional
+        A fixed window (start, end) in H/d over which the summary also gives the mean force
+        ``window_force_N`` and face pressure ``window_face_pressure_Pa``, besides the plateau
+        rule's numbers. The identification fixes it for all trial runs at one velocity, so that
+        its force is a continuous function of the trial yield curve (the plateau rule's window
+        can jump between neighbouring trials: docs/identification.md). The end must not lie
+        beyond ``final_depth_ratio``.
     """
 
     head: Literal["flat", "hemisphere", "cone", "ogive"] = "flat"
@@ -104,6 +112,7 @@ class ReversedSettings(StrictModel):
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
+    force_window_depth_ratio: tuple[float, float] | None = None
 
     @field_validator("soil")
     @classmethod
@@ -121,6 +130,15 @@ class ReversedSettings(StrictModel):
         if length <= (self.final_depth_ratio + 0.5) * d:
             raise ValueError(f"container_length_m ({length}) must exceed the final depth plus "
                              f"half a diameter ({(self.final_depth_ratio + 0.5) * d})")
+        window = self.force_window_depth_ratio
+        if window is not None:
+            h0, h1 = window
+            if not (math.isfinite(h0) and math.isfinite(h1) and 0.0 <= h0 < h1):
+                raise ValueError(f"force_window_depth_ratio ({h0}, {h1}): need "
+                                 "0 <= start < end, finite")
+            if h1 > self.final_depth_ratio * (1.0 + 1e-9):
+                raise ValueError(f"force_window_depth_ratio ends at H/d = {h1}, beyond "
+                                 f"final_depth_ratio ({self.final_depth_ratio})")
         self.make_head()  # shape parameters
         return self
 
@@ -374,6 +392,11 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
     face_sn = plateau.mean_over_window(t, np.asarray(series["face_normal_stress_Pa"])) \
         if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
+    window_force = window_face_p = math.nan
+    if settings.force_window_depth_ratio is not None:
+        window_force, window_face_p = _window_means(
+            t, depth / d, settings.force_window_depth_ratio, force,
+            np.asarray(series["face_pressure_Pa"]))
     e = s.energies()
     work = e["boundary_work_J"]
     cycles = max(s.cycle, 1)
@@ -401,6 +424,10 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "reflection_depth_ratio": v * reflection / d if math.isfinite(reflection) else math.inf,
         "mean_face_pressure_Pa": face_p,
         "mean_face_normal_stress_Pa": face_sn,
+        "force_window_depth_ratio": (None if settings.force_window_depth_ratio is None
+                                     else list(settings.force_window_depth_ratio)),
+        "window_force_N": window_force,
+        "window_face_pressure_Pa": window_face_p,
         "max_depth_ratio_reached": float(depth[-1] / d) if depth.size else 0.0,
         "completed": failure is None,
         "failure": None if failure is None else str(failure),
@@ -418,3 +445,19 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "boundary_work_J": work,
     }
 
+
+def _window_means(time_s: np.ndarray, depth_ratio: np.ndarray, window: tuple[float, float],
+                  force_N: np.ndarray, face_pressure_Pa: np.ndarray) -> tuple[float, float]:
+    """Time-weighted means of the force [N] and the face pressure [Pa] over the fixed H/d
+    ``window`` (``force_window_depth_ratio``); NaN when the record does not cover it (a run
+    that stopped early). The head moves at constant speed, so the window's ends in time are
+    interpolated linearly from the depth record."""
+    h0, h1 = window
+    if depth_ratio.size < 2 or depth_ratio[-1] < h1 * (1.0 - 1e-9):
+        return math.nan, math.nan
+    t0 = float(np.interp(h0, depth_ratio, time_s))
+    t1 = float(np.interp(min(h1, float(depth_ratio[-1])), depth_ratio, time_s))
+    if not t1 > t0:
+        return math.nan, math.nan
+    return (mean_over_window(time_s, force_N, t0, t1),
+            mean_over_window(time_s, face_pressure_Pa, t0, t1))
