@@ -31,7 +31,7 @@ def _has_avx2() -> bool:
 def _packed_divisions(py_func, *args) -> int:
     """Packed double divisions in the assembly of ``py_func`` compiled for these arguments
     (0 means LLVM kept the loop scalar: see docs/solver.md for the usual reasons)."""
-    fresh = numba.njit(error_model="numpy")(py_func)
+    fresh = numba.njit(**{**kern._ROW_JIT, "cache": False})(py_func)
     fresh(*args)
     return fresh.inspect_asm(fresh.signatures[0]).count("vdivpd")
 
@@ -85,3 +85,21 @@ def test_node_and_geometry_loops_are_vectorised(small):
     move = (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
             True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
     assert _packed_divisions(kern._move_row.py_func, *move) > 0
+
+
+def test_row_functions_declare_their_arrays_noalias(small):
+    """The row functions take their arrays as ``noalias`` (kernels._row_jit_options says why:
+    without it rows shorter than about 60 to 100 cells run the scalar loop)."""
+    if not kern._ROW_NOALIAS:
+        pytest.skip("this numba has no noalias flag: the kernels run without it")
+    s = small
+    nn, n = s["nn"], s["n"]
+    move = (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
+            True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
+    fresh = numba.njit(**{**kern._ROW_JIT, "cache": False})(kern._move_row.py_func)
+    fresh(*move)
+    ir = fresh.inspect_llvm(fresh.signatures[0])
+    define = next(line for line in ir.splitlines()
+                  if line.startswith("define") and "_move_row" in line)
+    # the data pointers of the eleven arrays (besides the return and exception pointers)
+    assert define.count("noalias") >= 2 + 11

@@ -62,6 +62,34 @@ _INV_SQRT3 = 1.0 / np.sqrt(3.0)
 llvm.set_option("soilpen", "-runtime-memory-check-threshold=4096")
 llvm.set_option("soilpen", "-vectorize-memory-check-threshold=4096")
 
+# The row functions (``_corner_run``, ``_gather_run``, ``_kinematics_run``, ...) hold the hot
+# loops. Their array arguments are declared ``noalias``, the C ``restrict``: without it LLVM
+# guards each vectorised loop with run-time overlap checks of every written array against every
+# other one (hundreds for the corner loop, paid once per row), and for rows shorter than about
+# 60 to 100 cells its cost model then keeps the scalar loop: at m = 10 (50 cells per row) a
+# full cycle took 1120 ns per cell instead of 620 (Zen 2; m = 20: 700 instead of 520; no
+# change at 200 cells per row). The contract that makes it valid: no array a row function
+# writes is also passed to it as another argument (the stepper's buffers are all distinct;
+# tests/test_solver_vectorised.py checks the attribute). numba applies the same flag to its own
+# parallel-loop functions when its alias analysis finds no aliases; for user functions it has
+# no public option, so the flag's option is registered here, and where a numba version lacks
+# the flag the kernels compile without it (correct, slower on short rows).
+def _row_jit_options() -> dict:
+    try:
+        from numba.core import compiler, cpu, options
+        if not hasattr(compiler.Flags, "noalias"):
+            return {}
+        if not isinstance(getattr(cpu.CPUTargetOptions, "_soilpen_noalias", None),
+                          options.TargetOptions.Mapping):
+            cpu.CPUTargetOptions._soilpen_noalias = options.TargetOptions.Mapping("noalias")
+        return {"_soilpen_noalias": True}
+    except (ImportError, AttributeError):  # pragma: no cover - other numba internals
+        return {}
+
+
+_ROW_NOALIAS = _row_jit_options()
+_ROW_JIT = {"cache": True, "error_model": "numpy", **_ROW_NOALIAS}
+
 # Array indices are unsigned: numba wraps a negative signed index around (a compare and a
 # select on every access), which also keeps LLVM from seeing contiguous loads.
 _U = np.uint64
@@ -145,7 +173,7 @@ def move_geometry(ni, nj, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
                   area, volume, centre_r, centre_z, size)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _move_row(ju, nu, with_cells, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
               area, volume, centre_r, centre_z, size):
     """:func:`move_geometry` of node row ``ju`` and (``with_cells``) of cell row ``ju``; loops
@@ -383,7 +411,7 @@ def corner_terms(ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_r
                         prev_vel_z, corner)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _corner_run(ju, nu, i_start, i_end, has_l, has_r, has_d, has_u, axisymmetric, second_order,
                 soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long, z_shear,
                 shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner):
@@ -597,7 +625,7 @@ def _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
     force_z[nd] = a1 * ur + a2 * uz - a4
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                          m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
     """:func:`gather_solve` of the nodes 1 <= i < ni of an interior node row ``ju``: the cells
@@ -619,7 +647,7 @@ def _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                     m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _gather_run(ju, nu, i_start, i_end, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
     """:func:`gather_solve` of the nodes ``i_start <= i < i_end`` of node row ``ju``, any of
@@ -720,7 +748,7 @@ def update_cells(ni, nj, axisymmetric, dt, mat, hydrodynamic, cfl, max_volume_ch
                       o_shear_strength, o_dt, o_bad)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _response_run(ju, nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s_zz, s_rz,
                   w_plastic, start_volume, new_volume, new_size, rate_rr, rate_zz, rate_tt,
                   rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz, o_rho,
@@ -782,7 +810,7 @@ def _corner_force(m_rr, m_rz, m_zz, b_r, b_z, vr, vz):
     return fr, fz, fr * vr + fz * vz
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**_ROW_JIT)
 def _kinematics_run(ju, nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr, f_s_zz,
                     f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
                     o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz):
