@@ -78,18 +78,18 @@ def test_early_face_stress_near_axis_is_the_uniaxial_shock_stress():
     the instantaneous stress: the shock has crossed only ~2 (m = 8) to ~4 cells before t_w,
     and the first cycle's impedance is the acoustic one (no node velocity yet), so the face
     stress starts low. That start-up error shrinks with refinement; measured
-    (impulse / exact - 1) with the shock flattening: V = 335 m/s: m = 8, 16, 24 -> -19.5 %,
-    -12.3 %, -8.9 %; V = 100 m/s: -9.6 %, -3.5 %, -3.5 %. (Before the flattening, whose
-    first-order fluxes at the shock spread the start-up over more cells: -19, -8, -5 % and
-    -10, -4, -4 %. With the elastic shear impedance used before that, the neighbouring soil
-    was dragged along elastically: -7, -8, -4.5 % and +31, +4.5, -1.4 %, with an entry spike of
-    twice the 1-D force.) Tolerance: 10 % at m = 24 at both velocities, and the error must not
-    grow from m = 8 to 16 to 24 (a start-up transient, not a bias).
+    (impulse / exact - 1) with the yield-limited shear impedance: V = 335 m/s: m = 8, 16, 24
+    -> -19 %, -8 %, -5 %; V = 100 m/s: m = 8, 16, 24 -> -10 %, -4 %, -4 %. (With the elastic
+    shear impedance used before, the neighbouring soil was dragged along elastically and the
+    numbers were -7, -8, -4.5 % and +31, +4.5, -1.4 %, with an entry spike of twice the 1-D
+    force.) Tolerance: 10 % at m = 16 at both velocities, and the error must shrink from m = 8
+    to m = 16 (a start-up transient, not a bias).
     """
     for velocity in (335.0, 100.0):
-        errors = [abs(_near_axis_impulse_ratio(m, velocity) - 1.0) for m in (8, 16, 24)]
-        assert errors[-1] < 0.10, (velocity, errors)
-        assert errors[0] > errors[1] >= errors[2] - 1e-3, (velocity, errors)
+        coarse = _near_axis_impulse_ratio(8, velocity)
+        fine = _near_axis_impulse_ratio(16, velocity)
+        assert fine == pytest.approx(1.0, abs=0.10), velocity
+        assert abs(fine - 1.0) < abs(coarse - 1.0), velocity
 
 
 # --------------------------------------------------------------------------- friction

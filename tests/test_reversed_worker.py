@@ -11,10 +11,9 @@ from soilpen.scenarios.reversed_worker import reversed_spec, reversed_worker, us
 
 
 def _spec(**overrides):
-    # 300 m/s on m = 6 in a 4 d container to H/d = 2: a plateau from about H/d = 0.29, ended by
-    # the reflections at about H/d = 0.84, and a long record after them (about 3 s of CPU).
-    # (335 m/s, used before the shock flattening, now ends in a time-step collapse at 1.95.)
-    kw = reversed_settings(300.0, cells_per_radius=6, container_diameter_ratio=4.0,
+    # 335 m/s on m = 6 in a 4 d container to H/d = 2: a plateau from about H/d = 0.5, ended by
+    # the reflections at about H/d = 0.94, and a long record after them (about 2 s of CPU)
+    kw = reversed_settings(335.0, cells_per_radius=6, container_diameter_ratio=4.0,
                            final_depth_ratio=2.0) | {"threads": 1} | overrides
     return reversed_spec(ReversedSettings(**kw))
 
@@ -42,9 +41,9 @@ def test_a_failure_after_the_plateau_window_keeps_the_plateau(full_run, tmp_path
 
 
 def test_a_late_failure_without_a_plateau_gives_the_estimate_and_says_so(full_run, tmp_path):
-    # 200 m/s in the 4 d container: the reflections (H/d = 0.58) come before the transient has
+    # 300 m/s in a 5 d container: the reflections (H/d = 1.2) come before the transient has
     # decayed, no plateau; stopped at 3/4 of the record, the run gives the rule's estimate
-    spec = _spec(velocity_m_s=200.0)
+    spec = _spec(velocity_m_s=300.0, container_diameter_m=0.1, container_length_m=0.1)
     complete = reversed_worker(spec, tmp_path / "complete")
     assert not complete["plateau_found"]
     spec["settings"]["max_cycles"] = int(0.75 * complete["cycles"])

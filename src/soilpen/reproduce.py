@@ -236,7 +236,7 @@ def plan_for(mode: str) -> ReproducePlan:
     simulation correction on m = 4, where the peak is about twice the 1D value, gives an adiabat
     whose link to the power law is not monotone), the series m = 4, 6, 8 at 250 m/s, one
     penetration by inertia on m = 4 to H/d = 2. Tiny: m = 3 everywhere, two velocities, records
-    of 0.5 d (0.3 d for the identification and the inertia run).
+    of 0.3 d.
     """
     if mode == "full":
         return ReproducePlan(
@@ -273,7 +273,7 @@ def plan_for(mode: str) -> ReproducePlan:
     if mode == "tiny":
         return ReproducePlan(
             mode="tiny", cells_per_radius=3, velocities_m_s=(150.0, 300.0),
-            final_depth_ratio=0.5, container_ratio=3.0, max_final_depth_ratio=None,
+            final_depth_ratio=0.3, container_ratio=3.0, max_final_depth_ratio=None,
             identify_cells_per_radius=3, identify_velocities=2,
             identify_min_velocity_m_s=None, identify_corridor=False,
             identify_adiabat=False, adiabat_iterations=0, identify_delta=0.2,

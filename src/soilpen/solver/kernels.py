@@ -52,19 +52,6 @@ from soilpen.soil.kernels import (
 from soilpen.soil.layout import ADIABAT_INTERCEPT, ADIABAT_SLOPE, EOS_GRIGORYAN, EOS_KIND
 
 _INV_SQRT3 = 1.0 / np.sqrt(3.0)
-# Shock flattening (:func:`_corner_cell`): a cell whose neighbours' velocities close in on it by
-# more than _SHOCK_JUMP_FLAT of its longitudinal wave speed (in i or in j) is crossed by a shock
-# and is reconstructed piecewise constant; below _SHOCK_JUMP it keeps its slopes, in between
-# they are scaled down linearly. Measured on the plane impact into the hydrodynamic sand (150
-# cells, tests/test_solver_plane_impact.py), shock speed error at 50 / 200 / 450 m/s: -0.39 /
-# -1.05 / +0.02 % without flattening; with the ramp 1 % to 2 %: -0.36 / -0.17 / -0.01 %; with
-# a sharp switch at 0.5 %, 1 % and 2 %: -0.18 / -0.04 / -0.04, -0.18 / -0.24 / -0.06 and
-# -0.39 / -0.29 / -0.05 % (first order: +0.05 / -0.04 / -0.03 %). A sharp switch made the
-# reversed runs' plateau force jump with the yield slope (the twin identification at m = 4 did
-# not converge at 275 m/s); the ramp keeps it continuous. In sand (c_L ~ 3500 m/s) it acts
-# where the velocity drops by 35 to 70 m/s across two cells; smooth waves are untouched.
-_SHOCK_JUMP = 0.01
-_SHOCK_JUMP_FLAT = 0.02
 
 # LLVM's loop vectorizer gives up on a loop whose arrays it cannot prove disjoint with at most
 # a handful of run-time address checks (8 by default): the cell loops read and write some forty
@@ -495,31 +482,6 @@ def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a
                            has_d, zz_d - p_d, has_u, zz_u - p_u, second_order)
     srz_i, srz_j = _slopes(srz0, has_l, rz_l, has_r, rz_r, has_d, rz_d, has_u, rz_u,
                            second_order)
-    # Shock flattening, as in PPM (Colella and Woodward 1984): in a cell that a shock crosses
-    # (its neighbours' velocities close in on it by more than 2 % of c_L = z_long / rho, in i
-    # or in j; where a neighbour is missing the cell's own value stands in) the slopes are
-    # dropped and its fluxes are the first-order Godunov ones; from 1 % to 2 % they are scaled
-    # down linearly. The limited slopes
-    # alone are not monotone enough at a loading shock in the soil: small density oscillations
-    # behind the front raised the maximum density rho_star, the plateau sat on an unloading
-    # line and the shock ran 1 % slow at 200 m/s (0.24 % with flattening).
-    # (a ramp from _SHOCK_JUMP to _SHOCK_JUMP_FLAT, so that the fluxes, and the forces the
-    # identification matches, stay continuous in the model's parameters; written without a
-    # division by the impedance, which may be 0)
-    closing = max(ur_l - ur_r, uz_d - uz_u) * rc
-    lo = _SHOCK_JUMP * zl
-    hi = _SHOCK_JUMP_FLAT * zl
-    keep = 1.0 if closing <= lo else (0.0 if closing >= hi else (hi - closing) / (hi - lo))
-    ur_i *= keep
-    ur_j *= keep
-    uz_i *= keep
-    uz_j *= keep
-    srr_i *= keep
-    srr_j *= keep
-    szz_i *= keep
-    szz_j *= keep
-    srz_i *= keep
-    srz_j *= keep
     srr0 = rr0 - pc
     szz0 = zz0 - pc
     # edges e: node e -> node e+1, outward (dz, -dr), inverse lengths
