@@ -126,6 +126,26 @@ def test_signed_distance_zero_on_profile_negative_inside_positive_outside(name):
 
 
 @pytest.mark.parametrize("name", list(HEADS))
+def test_inside_is_behind_the_surface_radius(name):
+    """The sign of the distance (the compiled closest-point loop reads it off the normal at the
+    closest point) against the independent description of the solid: inside when
+    z >= 0 and r < surface_radius(z)."""
+    head = HEADS[name]
+    rng = np.random.default_rng(11)
+    pr = rng.uniform(0.0, 2.0 * R, 20000)
+    pz = rng.uniform(-R, head.length_m + 2.0 * R, 20000)
+    d = head.signed_distance(pr, pz)
+    inside = (pz >= 0.0) & (pr < head.surface_radius(pz))
+    clear = np.abs(d) > 1e-12 * R
+    assert np.count_nonzero(clear) > 19000
+    np.testing.assert_array_equal(d[clear] < 0.0, inside[clear])
+    # a 2-D query keeps its shape
+    q = head.closest_point(pr.reshape(100, 200), pz.reshape(100, 200))
+    assert all(np.shape(a) == (100, 200) for a in q)
+    np.testing.assert_array_equal(q.distance_m.ravel(), d)
+
+
+@pytest.mark.parametrize("name", list(HEADS))
 def test_closest_point_against_brute_force_boundary(name):
     head = HEADS[name]
     n = 8001

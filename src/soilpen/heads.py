@@ -27,10 +27,12 @@ face disk for a flat head); ``reference_area_m2`` the ``S`` of the paper's norma
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
+import numba
 import numpy as np
 
 from soilpen.errors import ConfigError
@@ -72,33 +74,75 @@ def _finite_positive(name: str, value) -> float:
 
 
 # ---- closest points on the primitives of a profile ------------------------------------------
-# Each returns (q_r, q_z, n_r, n_z): the closest point and the outward surface normal there.
+# A profile is a table of primitives, one row each: a segment (or a ray, for the body's side)
+# ``(SEGMENT, p0_r, p0_z, p1_r, p1_z, n_r, n_z, is_ray)`` with its outward normal, or an arc
+# ``(ARC, c_r, c_z, radius, phi_lo, phi_hi, 0, 0)`` of the points c + radius (cos phi, -sin phi).
+# The contact asks for the closest points of the soil's surface nodes every cycle; a compiled
+# loop over nodes and primitives takes microseconds where the same in numpy took a third of a
+# millisecond (the cost of a whole cycle of a 2 000-cell grid).
+_SEGMENT = 0.0
+_ARC = 1.0
 
-def _on_segment(r, z, p0, p1, normal, *, ray: bool = False):
-    """Closest point on the segment p0-p1 (or on the ray from p0 through p1 when ``ray``)."""
-    dr, dz = p1[0] - p0[0], p1[1] - p0[1]
-    t = ((r - p0[0]) * dr + (z - p0[1]) * dz) / (dr * dr + dz * dz)
-    t = np.maximum(t, 0.0) if ray else np.clip(t, 0.0, 1.0)
-    qr, qz = p0[0] + t * dr, p0[1] + t * dz
-    return qr, qz, np.full_like(qr, normal[0]), np.full_like(qr, normal[1])
+
+@numba.njit(cache=True, error_model="numpy")
+def _closest_on_profile(r, z, prims, radius, dist, q_r, q_z, n_r, n_z):
+    """Signed distance (negative inside), closest point and outward normal of the points
+    ``(r[k], z[k])`` to the solid bounded by the primitives ``prims`` (see above), a convex
+    solid: a point is inside when it lies behind the primitive's outward normal at its
+    closest point. On ties the first primitive wins."""
+    for k in range(r.shape[0]):
+        pr = r[k]
+        pz = z[k]
+        best = np.inf
+        br = bz = bnr = bnz = 0.0
+        for j in range(prims.shape[0]):
+            if prims[j, 0] == _SEGMENT:
+                a_r, a_z = prims[j, 1], prims[j, 2]
+                dr, dz = prims[j, 3] - a_r, prims[j, 4] - a_z
+                t = ((pr - a_r) * dr + (pz - a_z) * dz) / (dr * dr + dz * dz)
+                t = max(t, 0.0) if prims[j, 7] != 0.0 else min(max(t, 0.0), 1.0)
+                cr, cz = a_r + t * dr, a_z + t * dz
+                cnr, cnz = prims[j, 5], prims[j, 6]
+            else:
+                c_r, c_z, rad = prims[j, 1], prims[j, 2], prims[j, 3]
+                lo, hi = prims[j, 4], prims[j, 5]
+                ur, uz = pr - c_r, pz - c_z
+                phi = math.atan2(-uz, ur)
+                if not (phi >= lo and phi <= hi and (ur != 0.0 or uz != 0.0)):
+                    # off the arc's angular range the closest arc point is one of its ends
+                    lo_r, lo_z = c_r + rad * math.cos(lo), c_z - rad * math.sin(lo)
+                    hi_r, hi_z = c_r + rad * math.cos(hi), c_z - rad * math.sin(hi)
+                    d_lo = (pr - lo_r) ** 2 + (pz - lo_z) ** 2
+                    d_hi = (pr - hi_r) ** 2 + (pz - hi_z) ** 2
+                    phi = lo if d_lo <= d_hi else hi
+                cnr, cnz = math.cos(phi), -math.sin(phi)
+                cr, cz = c_r + rad * cnr, c_z + rad * cnz
+            d2 = (pr - cr) ** 2 + (pz - cz) ** 2
+            if d2 < best:
+                best, br, bz, bnr, bnz = d2, cr, cz, cnr, cnz
+        br = max(br, 0.0)  # an ogive's tip end can land at r = -1e-18 by round-off
+        d = math.sqrt(best)
+        signed = -d if (pr - br) * bnr + (pz - bz) * bnz < 0.0 else d
+        # away from the surface the outward normal is the distance gradient; on it, the
+        # primitive's own normal (which is what the gradient tends to)
+        if d > 1e-12 * radius:
+            bnr = (pr - br) / signed
+            bnz = (pz - bz) / signed
+        dist[k] = signed
+        q_r[k] = br
+        q_z[k] = bz
+        n_r[k] = bnr
+        n_z[k] = bnz
 
 
-def _on_arc(r, z, centre, radius, phi_lo, phi_hi):
-    """Closest point on the arc c + radius (cos phi, -sin phi), phi in [phi_lo, phi_hi]."""
-    ur, uz = r - centre[0], z - centre[1]
-    phi = np.arctan2(-uz, ur)
-    inside = (phi >= phi_lo) & (phi <= phi_hi) & ((ur != 0.0) | (uz != 0.0))
-    # off the arc's angular range the closest arc point is one of its ends
-    ends = []
-    for pe in (phi_lo, phi_hi):
-        er, ez = centre[0] + radius * math.cos(pe), centre[1] - radius * math.sin(pe)
-        ends.append((er, ez, (r - er) ** 2 + (z - ez) ** 2, pe))
-    use_lo = ends[0][2] <= ends[1][2]
-    phi_end = np.where(use_lo, phi_lo, phi_hi)
-    phi_q = np.where(inside, phi, phi_end)
-    qr = centre[0] + radius * np.cos(phi_q)
-    qz = centre[1] - radius * np.sin(phi_q)
-    return qr, qz, np.cos(phi_q), -np.sin(phi_q)
+def _segment(p0, p1, normal, *, ray: bool = False) -> tuple[float, ...]:
+    """Row of a segment (or, ``ray``, the ray from p0 through p1) for the profile table."""
+    return (_SEGMENT, p0[0], p0[1], p1[0], p1[1], normal[0], normal[1], 1.0 if ray else 0.0)
+
+
+def _arc(centre, radius, phi_lo, phi_hi) -> tuple[float, ...]:
+    """Row of the arc ``centre + radius (cos phi, -sin phi)``, phi in [phi_lo, phi_hi]."""
+    return (_ARC, centre[0], centre[1], radius, phi_lo, phi_hi, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -193,8 +237,13 @@ class Head:
         return out if out.ndim else float(out)
 
     # ---- distance queries --------------------------------------------------------------------
-    def _components(self, r, z):  # pragma: no cover - abstract
+    def _primitives(self) -> list[tuple[float, ...]]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    @functools.cached_property
+    def _profile_table(self) -> np.ndarray:
+        """The primitives of the nose and of the body's side, as the kernel's table."""
+        return np.array([*self._primitives(), self._side()], dtype=float)
 
     def closest_point(self, r, z) -> SurfaceQuery:
         """Signed distance, closest surface point and outward normal for points ``(r, z)``.
@@ -217,26 +266,12 @@ class Head:
             raise ConfigError("r and z must be finite")
         if np.any(r < 0.0):
             raise ConfigError("r must be >= 0 (distance from the axis, meridian half-plane)")
-        best = None
-        for qr, qz, nr, nz in self._components(r, z):
-            d2 = (r - qr) ** 2 + (z - qz) ** 2
-            if best is None:
-                best = [d2, qr, qz, nr, nz]
-            else:
-                take = d2 < best[0]
-                best = [np.where(take, a, b) for a, b in zip((d2, qr, qz, nr, nz), best,
-                                                            strict=True)]
-        d2, qr, qz, nr, nz = best
-        qr = np.maximum(qr, 0.0)  # an ogive's tip end can land at r = -1e-18 by round-off
-        dist = np.sqrt(d2)
-        inside = (z >= 0.0) & (r <= self.surface_radius(z))
-        signed = np.where(inside, -dist, dist)
-        # away from the surface the outward normal is the distance gradient; on it, the
-        # primitive's own normal (which is what the gradient tends to)
-        far = dist > 1e-12 * self.radius_m
-        safe = np.where(far, signed, 1.0)
-        nr = np.where(far, (r - qr) / safe, nr)
-        nz = np.where(far, (z - qz) / safe, nz)
+        shape = r.shape
+        flat_r = np.ascontiguousarray(r, dtype=float).ravel()
+        flat_z = np.ascontiguousarray(z, dtype=float).ravel()
+        out = [np.empty(flat_r.size) for _ in range(5)]
+        _closest_on_profile(flat_r, flat_z, self._profile_table, self.radius_m, *out)
+        signed, qr, qz, nr, nz = (a.reshape(shape) for a in out)
         return SurfaceQuery(signed, qr, qz, nr, nz)
 
     def signed_distance(self, r, z) -> np.ndarray:
@@ -253,10 +288,10 @@ class Head:
     def _nose_radius(self, z):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _side(self, r, z):
+    def _side(self) -> tuple[float, ...]:
         """The cylindrical side behind the shoulder: the ray r = R, z >= length_m."""
         R, L = self.radius_m, self.length_m
-        return _on_segment(r, z, (R, L), (R, L + R), (1.0, 0.0), ray=True)
+        return _segment((R, L), (R, L + R), (1.0, 0.0), ray=True)
 
 
 @dataclass(frozen=True)
@@ -289,9 +324,8 @@ class FlatHead(Head):
     def _nose_radius(self, z):
         return np.full_like(z, self.radius_m)
 
-    def _components(self, r, z):
-        R = self.radius_m
-        return [_on_segment(r, z, (0.0, 0.0), (R, 0.0), (0.0, -1.0)), self._side(r, z)]
+    def _primitives(self):
+        return [_segment((0.0, 0.0), (self.radius_m, 0.0), (0.0, -1.0))]
 
 
 @dataclass(frozen=True)
@@ -352,9 +386,9 @@ class HemisphericalHead(Head):
         R = self.radius_m
         return np.sqrt(np.maximum(z * (2.0 * R - z), 0.0))
 
-    def _components(self, r, z):
+    def _primitives(self):
         R = self.radius_m
-        return [_on_arc(r, z, (0.0, R), R, 0.0, 0.5 * math.pi), self._side(r, z)]
+        return [_arc((0.0, R), R, 0.0, 0.5 * math.pi)]
 
 
 @dataclass(frozen=True)
@@ -409,11 +443,10 @@ class ConicalHead(Head):
     def _nose_radius(self, z):
         return z * math.tan(self._theta)
 
-    def _components(self, r, z):
+    def _primitives(self):
         th = self._theta
-        cone = _on_segment(r, z, (0.0, 0.0), (self.radius_m, self.length_m),
-                           (math.cos(th), -math.sin(th)))
-        return [cone, self._side(r, z)]
+        return [_segment((0.0, 0.0), (self.radius_m, self.length_m),
+                         (math.cos(th), -math.sin(th)))]
 
 
 @dataclass(frozen=True)
@@ -489,10 +522,9 @@ class OgivalHead(Head):
         rho, R, L = self.ogive_radius_m, self.radius_m, self.length_m
         return np.maximum(R - rho + np.sqrt(np.maximum(rho * rho - (z - L) ** 2, 0.0)), 0.0)
 
-    def _components(self, r, z):
+    def _primitives(self):
         rho, R, L = self.ogive_radius_m, self.radius_m, self.length_m
-        arc = _on_arc(r, z, (R - rho, L), rho, 0.0, self._phi_tip)
-        return [arc, self._side(r, z)]
+        return [_arc((R - rho, L), rho, 0.0, self._phi_tip)]
 
 
 #: Head kinds and their classes (the same names as the experiment files use).
