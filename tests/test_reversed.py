@@ -223,6 +223,35 @@ def test_bad_force_window_is_rejected_by_name(window, message):
     assert message in str(err.value)
 
 
+def test_parallel_kernels_give_the_serial_results(tmp_path, monkeypatch):
+    """The parallel kernels (rows in parallel) and their serial copies do the same operations
+    per cell: the same history to the bit. Grids this small run serially by default
+    (stepper.PARALLEL_MIN_CELLS), so the threshold is lowered to reach the parallel ones."""
+    import numba
+
+    from soilpen.solver import stepper
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread here")
+    monkeypatch.setattr(stepper, "PARALLEL_MIN_CELLS", 0)
+    calls = []
+    parallel = stepper.kern.corner_terms
+
+    def counted(*args):
+        calls.append(1)
+        return parallel(*args)
+
+    monkeypatch.setattr(stepper.kern, "corner_terms", counted)
+    run_reversed(_settings(velocity_m_s=300.0, threads=1, final_depth_ratio=0.2), tmp_path / "a")
+    assert not calls
+    run_reversed(_settings(velocity_m_s=300.0, threads=2, final_depth_ratio=0.2), tmp_path / "b")
+    assert calls  # the second run did take the parallel kernels
+    a = read_history(tmp_path / "a" / "history.nc")
+    b = read_history(tmp_path / "b" / "history.nc")
+    for name in ("time_s", "force_N", "face_pressure_Pa", "kinetic_J", "internal_J"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+
+
 # --------------------------------------------------------------------------- scenario registry
 
 def test_reversed_is_a_registered_scenario():

@@ -27,6 +27,14 @@ from soilpen.solver import kernels as kern
 from soilpen.solver.mesh import BC_FIXED, BC_FREE, BC_SLIP, StructuredGrid
 
 CFL_MAX = 0.6
+
+#: Grids with fewer cells run the serial kernels whatever the number of numba threads. Each
+#: parallel loop hands its rows to the threading layer's workers, and a cycle has twelve such
+#: loops: on the 2-core development machine (AMD EPYC, workqueue layer) two threads made the
+#: full cycle slower below about this size (5 000 cells: 398 ns per cell-cycle on one thread,
+#: 646 on two; 20 000 cells: 445 against 573, and 340 against 335 in another run) and faster
+#: above it (80 000 cells: 393 against 310, best of 7).
+PARALLEL_MIN_CELLS = 40_000
 """Largest Courant number accepted: the scheme (nodal solver, midpoint predictor-corrector) is
 unstable above about 0.7 on square cells (found by the verification tests: at 0.8 the kinetic
 energy grows without bound while the total still balances)."""
@@ -317,7 +325,7 @@ class Solver:
         g = self.grid
         # the impedances follow the node velocities of the previous stage (``prev``; it may be
         # the same array as ``vel``: it is read before the nodes are solved)
-        serial = numba.get_num_threads() == 1
+        serial = self._serial()
         corner_terms = kern.corner_terms_serial if serial else kern.corner_terms
         gather_solve = kern.gather_solve_serial if serial else kern.gather_solve
         corner_terms(g.ni, g.nj, r, z, self.axisymmetric, st.u_r, st.u_z, st.s_rr, st.s_zz,
@@ -331,11 +339,15 @@ class Solver:
         for contact in self.contacts:
             contact.apply(stage_dt, self._msys, vel, force)
 
+    def _serial(self) -> bool:
+        """Whether this cycle runs the serial copies of the kernels (kernels._serial_twin
+        says why they exist): with one thread, or on a grid below PARALLEL_MIN_CELLS."""
+        return numba.get_num_threads() == 1 or self.grid.n_cells < PARALLEL_MIN_CELLS
+
     def _advance(self, dt, r_f, z_f, geo_f: Geometry, st_f: CellState, vel, out: CellState,
                  r_out, z_out, geo_out: Geometry) -> None:
         g = self.grid
-        # one thread: the serial copies of the kernels (kernels._serial_twin says why)
-        serial = numba.get_num_threads() == 1
+        serial = self._serial()
         move_geometry = kern.move_geometry_serial if serial else kern.move_geometry
         update_cells = kern.update_cells_serial if serial else kern.update_cells
         move_geometry(g.ni, g.nj, self.nodes.r, self.nodes.z, vel[0], vel[1], dt,
