@@ -31,9 +31,22 @@ def _has_avx2() -> bool:
 def _packed_divisions(py_func, *args) -> int:
     """Packed double divisions in the assembly of ``py_func`` compiled for these arguments
     (0 means LLVM kept the loop scalar: see docs/solver.md for the usual reasons)."""
+    fresh = _compiled_afresh(py_func, *args)
+    return fresh.inspect_asm(fresh.signatures[0]).count("vdivpd")
+
+
+def _compiled_afresh(py_func, *args):
+    """``py_func`` compiled with the row functions' options, off the on-disk cache, for these
+    arguments."""
     fresh = numba.njit(**{**kern._ROW_JIT, "cache": False})(py_func)
     fresh(*args)
-    return fresh.inspect_asm(fresh.signatures[0]).count("vdivpd")
+    return fresh
+
+
+def _move_row_args(s):
+    nn, n = s["nn"], s["n"]
+    return (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
+            True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
 
 
 U = np.uint64
@@ -82,9 +95,7 @@ def test_node_and_geometry_loops_are_vectorised(small):
     gather = (U(1), U(s["ni"]), np.ones((4, 5, n)), np.zeros(nn, dtype=np.int8),
               *[np.zeros(nn) for _ in range(13)])
     assert _packed_divisions(kern._gather_interior_run.py_func, *gather) > 0
-    move = (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
-            True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
-    assert _packed_divisions(kern._move_row.py_func, *move) > 0
+    assert _packed_divisions(kern._move_row.py_func, *_move_row_args(s)) > 0
 
 
 def test_row_functions_declare_their_arrays_noalias(small):
@@ -92,12 +103,7 @@ def test_row_functions_declare_their_arrays_noalias(small):
     without it rows shorter than about 60 to 100 cells run the scalar loop)."""
     if not kern._ROW_NOALIAS:
         pytest.skip("this numba has no noalias flag: the kernels run without it")
-    s = small
-    nn, n = s["nn"], s["n"]
-    move = (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
-            True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
-    fresh = numba.njit(**{**kern._ROW_JIT, "cache": False})(kern._move_row.py_func)
-    fresh(*move)
+    fresh = _compiled_afresh(kern._move_row.py_func, *_move_row_args(small))
     ir = fresh.inspect_llvm(fresh.signatures[0])
     define = next(line for line in ir.splitlines()
                   if line.startswith("define") and "_move_row" in line)

@@ -482,10 +482,8 @@ class SequentialIdentification:
         self.alpha_max = float(alpha_max)
         self.fixed_window = bool(fixed_window)
         self.nodes: list[YieldNode] = []
+        # results of the current velocity's trials, in the order they ran
         self._results: dict[float, dict[str, Any]] = {}
-        # H/d window of the current velocity's trials (set by its first run)
-        self._window: tuple[float, float] | None = None
-        self._first_plateau_found = False
         self._search = self._new_search(float(initial_slope))
         self._pending: tuple[float, dict[str, Any]] | None = None
 
@@ -498,6 +496,13 @@ class SequentialIdentification:
     @property
     def finished(self) -> bool:
         return len(self.nodes) == len(self.velocities_m_s)
+
+    @property
+    def _window(self) -> tuple[float, float] | None:
+        """The H/d window the current velocity's later trials share: the first trial's."""
+        if not (self.fixed_window and self._results):
+            return None
+        return _trial_window(next(iter(self._results.values())))
 
     def trial_curve(self, slope: float) -> PiecewiseLinearYield:
         """The frozen segments, continued from the last node with ``slope``."""
@@ -516,10 +521,11 @@ class SequentialIdentification:
                 raise SimulationError("slope search finished without a node")
             i = len(self.nodes)
             settings = dict(self.base_settings[i])
-            if self._window is not None:
+            window = self._window
+            if window is not None:
                 # later trials: the first trial's window, and no record beyond it
-                settings["force_window_depth_ratio"] = list(self._window)
-                settings["final_depth_ratio"] = self._window[1]
+                settings["force_window_depth_ratio"] = list(window)
+                settings["final_depth_ratio"] = window[1]
             spec = reversed_spec(settings, self.material, self.trial_curve(alpha))
             self._pending = (alpha, spec)
         return self._pending[1]
@@ -530,13 +536,8 @@ class SequentialIdentification:
             raise SimulationError(f"{self.label}: feed() without a pending run")
         alpha, _ = self._pending
         self._pending = None
-        if self._window is not None:
-            force = _force_of(result, "window_force_N")
-        else:
-            force = _force_of(result)
-            self._first_plateau_found = bool(result.get("plateau_found"))
-            if self.fixed_window:
-                self._window = _trial_window(result)
+        windowed = result.get("force_window_depth_ratio") is not None
+        force = _force_of(result, "window_force_N" if windowed else "quasistationary_force_N")
         self._results[alpha] = dict(result)
         self._search.feed(alpha, force)
         if self._search.finished:
@@ -549,6 +550,9 @@ class SequentialIdentification:
         i = len(self.nodes)
         windowed = result.get("force_window_depth_ratio") is not None
         p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
+        # a windowed run's plateau rule saw only the window: the first trial's verdict stands
+        first = next(iter(self._results.values()))
+        plateau_found = bool((first if windowed else result).get("plateau_found"))
         if p is None or not math.isfinite(float(p)):
             raise SimulationError(f"{self.label}: the run at {self.velocities_m_s[i]:g} m/s has "
                                   f"no mean face pressure ({result.get('plateau_reason')!r})")
@@ -565,9 +569,8 @@ class SequentialIdentification:
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
             slope=alpha, pressure_Pa=p, yield_stress_Pa=s_prev + alpha * (p - p_prev),
             converged=search.converged, status=search.status, runs=len(search.points),
-            plateau_found=self._first_plateau_found, trials=tuple(search.points)))
+            plateau_found=plateau_found, trials=tuple(search.points)))
         self._results = {}
-        self._window = None
         if not self.finished:
             # the next segment starts from this slope: the curve's slope changes slowly
             self._search = self._new_search(max(alpha, 1e-3))

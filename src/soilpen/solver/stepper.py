@@ -27,6 +27,9 @@ from soilpen.solver import kernels as kern
 from soilpen.solver.mesh import BC_FIXED, BC_FREE, BC_SLIP, StructuredGrid
 
 CFL_MAX = 0.6
+"""Largest Courant number accepted: the scheme (nodal solver, midpoint predictor-corrector) is
+unstable above about 0.7 on square cells (found by the verification tests: at 0.8 the kinetic
+energy grows without bound while the total still balances)."""
 
 #: Grids with fewer cells run the serial kernels whatever the number of numba threads. Each
 #: parallel loop hands its rows to the threading layer's workers, and a cycle has twelve such
@@ -35,9 +38,6 @@ CFL_MAX = 0.6
 #: 646 on two; 20 000 cells: 445 against 573, and 340 against 335 in another run) and faster
 #: above it (80 000 cells: 393 against 310, best of 7).
 PARALLEL_MIN_CELLS = 40_000
-"""Largest Courant number accepted: the scheme (nodal solver, midpoint predictor-corrector) is
-unstable above about 0.7 on square cells (found by the verification tests: at 0.8 the kinetic
-energy grows without bound while the total still balances)."""
 
 
 @dataclass(frozen=True)
