@@ -235,13 +235,13 @@ def test_parallel_kernels_give_the_serial_results(tmp_path, monkeypatch):
         pytest.skip("numba has a single thread here")
     monkeypatch.setattr(stepper, "PARALLEL_MIN_CELLS", 0)
     calls = []
-    parallel = stepper.kern.corner_terms
+    parallel = stepper.kern.nodal_fluxes
 
     def counted(*args):
         calls.append(1)
         return parallel(*args)
 
-    monkeypatch.setattr(stepper.kern, "corner_terms", counted)
+    monkeypatch.setattr(stepper.kern, "nodal_fluxes", counted)
     run_reversed(_settings(velocity_m_s=300.0, threads=1, final_depth_ratio=0.2), tmp_path / "a")
     assert not calls
     run_reversed(_settings(velocity_m_s=300.0, threads=2, final_depth_ratio=0.2), tmp_path / "b")

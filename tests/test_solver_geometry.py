@@ -135,17 +135,20 @@ def test_affine_motion_gives_exact_polygon_volumes_and_density(k_r, k_z, shear):
 
 def _corner_vectors(grid: StructuredGrid, r: np.ndarray, z: np.ndarray,
                     axisymmetric: bool) -> np.ndarray:
-    """Corner vectors C_pc (n_cells, 4, 2) read out of ``corner_terms``: with zero impedance,
+    """Corner vectors C_pc (n_cells, 4, 2) read out of ``nodal_fluxes``: with zero impedance,
     zero velocity and the stress sigma = -1 Pa I, ``b_pc = M_pc U - sigma C_pc = C_pc``.
     (An elastic solid, so that no loading-shock impedance of the soil enters.)"""
     n = grid.n_cells
     zero = np.zeros(n)
     rho = np.full(n, 1000.0)
     corner = np.zeros((4, 5, n))  # the kernel's layout: (corner k, term, cell)
-    kern.corner_terms(grid.ni, grid.nj, r, z, axisymmetric, zero, zero, zero, zero, zero,
-                      np.ones(n), zero, zero, zero, False, rho, rho,
-                      get_preset("copper").to_array(), np.zeros(grid.n_nodes),
-                      np.zeros(grid.n_nodes), corner)
+    nn = grid.n_nodes
+    # the nodes (free, singular with zero impedance) are solved too, and not looked at
+    kern.nodal_fluxes_serial(grid.ni, grid.nj, 1, r, z, axisymmetric, zero, zero, zero, zero,
+                             zero, np.ones(n), zero, zero, zero, False, rho, rho,
+                             get_preset("copper").to_array(), np.zeros(nn), np.zeros(nn),
+                             corner, np.zeros(nn, dtype=np.int8),
+                             *[np.zeros(nn) for _ in range(13)])
     assert np.all(corner[:, :3, :] == 0.0)
     return np.transpose(corner[:, 3:5, :], (2, 0, 1)).copy()
 

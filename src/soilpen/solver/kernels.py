@@ -157,27 +157,16 @@ def cell_geometry(node_r, node_z, ni, n_cells, axisymmetric,
             size[c] = h
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def move_geometry(ni, nj, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
-                  area, volume, centre_r, centre_z, size):
-    """Move the nodes, ``x = x0 + dt U``, and compute :func:`cell_geometry` of the moved cells,
-    in one pass.
-
-    Row j of nodes is moved by the thread of row j; the cells of row j take the moved positions
-    of their four nodes recomputed with the same operation (``x0 + dt U``, bit-identical)
-    rather than reading row j + 1, which another thread writes.
-    """
-    nu = _U(ni)
-    for j in prange(nj + 1):
-        _move_row(_U(j), nu, j < nj, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
-                  area, volume, centre_r, centre_z, size)
-
-
 @numba.njit(**_ROW_JIT)
 def _move_row(ju, nu, with_cells, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
               area, volume, centre_r, centre_z, size):
-    """:func:`move_geometry` of node row ``ju`` and (``with_cells``) of cell row ``ju``; loops
-    with affine addresses and no calls, which LLVM vectorises."""
+    """Move node row ``ju`` (``x = x0 + dt U``) and (``with_cells``) compute the
+    :func:`cell_geometry` of cell row ``ju`` at the moved nodes; loops with affine addresses and
+    no calls, which LLVM vectorises.
+
+    The cells take the moved positions of their four nodes recomputed with the same operation
+    (``x0 + dt U``, bit-identical) rather than reading node row ``ju + 1``, which another thread
+    may be moving (:func:`advance_cells`)."""
     row = ju * (nu + _U1)
     for i in range(nu + _U1):
         nd = row + i
@@ -371,51 +360,87 @@ def _corner_matrix_b(w1, d1r, d1z, len1, il1, zl1, zs1, w2, d2r, d2z, len2, il2,
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def corner_terms(ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
+def nodal_fluxes(ni, nj, n_blocks, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
                  z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
-                 prev_vel_z, corner):
-    """The nodal-solver contributions of every cell at each of its four nodes.
+                 prev_vel_z, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
+    """The corner terms of every cell (:func:`_corner_row`) and, from them, the solution of
+    every node (:func:`_gather_row`).
 
     For corner k of cell c, ``corner[k, :, c] = (M_rr, M_rz, M_zz, b_r, b_z)`` with the corner
     impedance matrix ``M_pc`` and ``b_pc = M_pc U_c(x_p) - sigma_c(x_p) C_pc``; the velocity and
     stress of the cell are reconstructed at the node with limited logical slopes. The corner
     force on the cell is then ``F_pc = M_pc U_p - b_pc``. The longitudinal impedance of each
     half-edge follows the wave it carries (:func:`_edge_impedance`), judged with the node
-    velocities ``prev_vel`` of the previous stage.
+    velocities ``prev_vel`` of the previous stage (read before any node is solved: ``prev``
+    and ``vel`` must be different arrays).
+
+    Each node sums the corner terms of its (up to four) cells and is solved: the nodal systems
+    ``M_p U_p = b_p`` (kept in ``m_*``, ``b_*`` for the contact constraints), node velocities
+    [m/s] (:func:`_solve_node`) and boundary forces ``M_p U_p - b_p`` [N per radian].
+
+    The rows are cut into ``n_blocks`` blocks of consecutive rows, one per thread (1 for the
+    serial copy): a block computes the corner terms of its cell rows, then solves the node
+    rows whose cells are all its own; the node rows between two blocks are solved after all
+    blocks. So a parallel stage synchronises its threads twice here, not once per loop, and
+    each thread streams through long runs of its arrays (interleaving the corner and node
+    rows one by one was slower on one thread: many short streams). The sums are the same
+    whatever the blocks, so are the results.
     """
+    nb = min(max(n_blocks, 1), nj)
+    for blk in prange(nb):
+        j0 = blk * nj // nb
+        j1 = (blk + 1) * nj // nb
+        for j in range(j0, j1):
+            _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz,
+                        p, z_long, z_shear, shear_strength, second_order, rho, rho_star, mat,
+                        prev_vel_r, prev_vel_z, corner)
+        # the node rows whose cells are all in this block
+        for j in range(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1):
+            _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    # the node rows between two blocks
+    for blk in prange(1, nb):
+        _gather_row(blk * nj // nb, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
+                z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
+                prev_vel_z, corner):
+    """Corner terms of the cells of row ``j`` (:func:`nodal_fluxes`)."""
     soil = mat[EOS_KIND] == EOS_GRIGORYAN
     a_ad = mat[ADIABAT_INTERCEPT]
     b_ad = mat[ADIABAT_SLOPE]
-    # Rows in parallel; each row in three runs of cells (first, interior, last) in which the
-    # neighbour offsets are constant, so that every address is affine in i and LLVM vectorises
-    # the interior run (a select between c - 1 and c per cell keeps it scalar: "cannot identify
-    # array bounds").
+    # the row in three runs of cells (first, interior, last) in which the neighbour offsets
+    # are constant, so that every address is affine in i and LLVM vectorises the interior run
+    # (a select between c - 1 and c per cell keeps it scalar: "cannot identify array bounds")
     nu = _U(ni)
-    for j in prange(nj):
-        has_d = j > 0
-        has_u = j < nj - 1
-        ju = _U(j)
-        # first cell (its right neighbour exists unless ni == 1), interior (empty if ni <= 2),
-        # last cell
-        _corner_run(ju, nu, _U0, _U1, False, ni > 1, has_d, has_u, axisymmetric, second_order,
-                    soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
-                    z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner)
-        if ni > 1:
-            _corner_run(ju, nu, _U1, nu - _U1, True, True, has_d, has_u, axisymmetric,
-                        second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
-                        s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
-                        prev_vel_z, corner)
-            _corner_run(ju, nu, nu - _U1, nu, True, False, has_d, has_u, axisymmetric,
-                        second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
-                        s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
-                        prev_vel_z, corner)
+    has_d = j > 0
+    has_u = j < nj - 1
+    ju = _U(j)
+    # first cell (its right neighbour exists unless ni == 1), interior (empty if ni <= 2),
+    # last cell
+    _corner_run(ju, nu, _U0, _U1, False, ni > 1, has_d, has_u, axisymmetric, second_order,
+                soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
+                z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner)
+    if ni > 1:
+        _corner_run(ju, nu, _U1, nu - _U1, True, True, has_d, has_u, axisymmetric,
+                    second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
+                    s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
+                    prev_vel_z, corner)
+        _corner_run(ju, nu, nu - _U1, nu, True, False, has_d, has_u, axisymmetric,
+                    second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
+                    s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
+                    prev_vel_z, corner)
 
 
 @numba.njit(**_ROW_JIT)
 def _corner_run(ju, nu, i_start, i_end, has_l, has_r, has_d, has_u, axisymmetric, second_order,
                 soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long, z_shear,
                 shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner):
-    """:func:`corner_terms` of the cells ``i_start <= i < i_end`` of row ``ju``, whose
+    """Corner terms of the cells ``i_start <= i < i_end`` of row ``ju``, whose
     neighbour flags are the same. All array reads and writes are here and the per-cell
     arithmetic (:func:`_corner_cell`) takes and returns numbers only."""
     off_l = _U1 if has_l else _U0
@@ -455,7 +480,7 @@ def _corner_run(ju, nu, i_start, i_end, has_l, has_r, has_d, has_u, axisymmetric
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a_ad, b_ad,
                  ur5, uz5, rr5, zz5, rz5, p5, cell, rn, zn, vel):
-    """Corner terms of one cell: ``corner[k, q]`` of :func:`corner_terms` as a 20-tuple
+    """Corner terms of one cell: ``corner[k, q]`` of :func:`nodal_fluxes` as a 20-tuple
     (index 5 k + q).
 
     ``ur5 ... p5``: u_r, u_z, s_rr, s_zz, s_rz, p of the cell and of its left, right, down and
@@ -581,30 +606,25 @@ def _solve_node(mrr, mrz, mzz, br, bz, kind, nr, nz, bur, buz):
     return ur, uz
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def gather_solve(ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """Sum the corner terms of the (up to four) cells around each node and solve the node, in
-    one pass: the nodal systems ``M_p U_p = b_p`` (kept in ``m_*``, ``b_*`` for the contact
-    constraints), node velocities [m/s] (:func:`_solve_node`) and boundary forces
-    ``M_p U_p - b_p`` [N per radian].
-
-    The interior nodes of a row, which have all four cells, go through a loop without
-    conditional loads (vectorised); the nodes on the edges of the grid through the general one.
-    """
+@numba.njit(cache=True, error_model="numpy")
+def _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
+    """Sum the corner terms around each node of node row ``j`` and solve the node
+    (:func:`nodal_fluxes`). The interior nodes of a row, which have all four cells, go through a
+    loop without conditional loads (vectorised); the nodes on the edges of the grid through the
+    general one."""
     nu = _U(ni)
-    for j in prange(nj + 1):
-        ju = _U(j)
-        if 0 < j < nj and ni > 1:
-            _gather_run(ju, nu, _U0, _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-            _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-            _gather_run(ju, nu, nu, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                        bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        else:
-            _gather_run(ju, nu, _U0, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                        bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    ju = _U(j)
+    if 0 < j < nj and ni > 1:
+        _gather_run(ju, nu, _U0, _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                             m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        _gather_run(ju, nu, nu, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
+                    bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    else:
+        _gather_run(ju, nu, _U0, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
+                    bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -628,7 +648,7 @@ def _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
 @numba.njit(**_ROW_JIT)
 def _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                          m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """:func:`gather_solve` of the nodes 1 <= i < ni of an interior node row ``ju``: the cells
+    """Node solve of the nodes 1 <= i < ni of an interior node row ``ju``: the cells
     (i, j), (i-1, j), (i-1, j-1), (i, j-1) meet there at their local nodes 0, 1, 2, 3; the
     sums are taken in the same order as in :func:`_gather_run`, so the results are the same."""
     row = ju * (nu + _U1)
@@ -650,7 +670,7 @@ def _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
 @numba.njit(**_ROW_JIT)
 def _gather_run(ju, nu, i_start, i_end, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """:func:`gather_solve` of the nodes ``i_start <= i < i_end`` of node row ``ju``, any of
+    """Node solve of the nodes ``i_start <= i < i_end`` of node row ``ju``, any of
     whose four cells may be missing."""
     for i in range(i_start, i_end):
         nd = ju * (nu + _U1) + i
@@ -692,40 +712,71 @@ def _gather_run(ju, nu, i_start, i_end, j, nj, corner, bc_kind, bc_nr, bc_nz, bc
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def update_cells(ni, nj, axisymmetric, dt, mat, hydrodynamic, cfl, max_volume_change,
-                 # geometry at which the fluxes are evaluated, corner terms, node velocities
-                 node_r, node_z, area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z,
-                 # state at the start of the step
-                 mass, u_r, u_z, s_rr, s_zz, s_rz, rho_star, e_int, w_plastic,
-                 # volume at the start of the step, new volume (from the moved nodes), new size
-                 start_volume, new_volume, new_size,
-                 # scratch: strain rates d_rr, d_zz, d_tt, d_rz and spin w_rz [1/s], cosine and
-                 # sine of the rotation angle w_rz dt
-                 rate_rr, rate_zz, rate_tt, rate_rz, spin_rz, rot_cos, rot_sin,
-                 # outputs: new state
-                 o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz, o_rho, o_rho_star, o_e_int, o_w_plastic,
-                 o_p, o_z_long, o_z_shear, o_c_long, o_shear_strength, o_dt, o_bad):
-    """Advance every cell from the start-of-step state by ``dt`` with the fluxes of the flux
-    state (node velocities ``vel``, corner terms ``corner``: ``F_pc = M_pc U_p - b_pc``), and
-    evaluate the constitutive response at the new state. Writes the largest stable next time
-    step of each cell to ``o_dt`` and flags (``o_bad = 1``) a cell whose new volume is not
-    positive or whose state is not finite, so that the stepper can reject the step.
+def advance_cells(ni, nj, n_blocks, axisymmetric, dt, mat, hydrodynamic, cfl, max_volume_change,
+                  # geometry at which the fluxes are evaluated, corner terms, node velocities
+                  node_r, node_z, area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z,
+                  # state at the start of the step (nodes, cells)
+                  start_r, start_z, mass, u_r, u_z, s_rr, s_zz, s_rz, rho_star, e_int,
+                  w_plastic, start_volume,
+                  # scratch: strain rates d_rr, d_zz, d_tt, d_rz and spin w_rz [1/s], cosine and
+                  # sine of the rotation angle w_rz dt
+                  rate_rr, rate_zz, rate_tt, rate_rz, spin_rz, rot_cos, rot_sin,
+                  # outputs: moved nodes and their cells' geometry
+                  o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z, o_size,
+                  # outputs: new state
+                  o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz, o_rho, o_rho_star, o_e_int, o_w_plastic,
+                  o_p, o_z_long, o_z_shear, o_c_long, o_shear_strength, o_dt, o_bad):
+    """Advance the nodes and every cell from the start-of-step state by ``dt`` with the fluxes
+    of the flux state (node velocities ``vel``, corner terms ``corner``:
+    ``F_pc = M_pc U_p - b_pc``), and evaluate the constitutive response at the new state.
+    Writes the moved nodes ``o_r``, ``o_z`` and their cells' geometry, the largest stable next
+    time step of each cell to ``o_dt``, and flags (``o_bad = 1``) a cell whose new volume is
+    not positive or whose state is not finite, so that the stepper can reject the step.
 
-    Three passes: the kinematics (forces, momentum, energy, density, strain rates), pure
-    arithmetic that LLVM vectorises row by row; the equation of state and the yield stress,
-    whose soil functions (branches on the loading curve, powers, the rotation angle's sine and
-    cosine) stay scalar; the deviator, wave speeds and time step, vectorised again.
+    The rows are cut into ``n_blocks`` blocks of consecutive rows, one per thread (1 for the
+    serial copy), so a parallel stage synchronises its threads once here rather than four
+    times. Each block makes four passes over its rows: the moved nodes and cell geometry
+    (:func:`_move_row`: a cell row needs only its own node rows, which it recomputes); the
+    kinematics (forces, momentum, energy, density, strain rates), pure arithmetic that LLVM
+    vectorises (:func:`_kinematics_run`); the equation of state and the yield stress, whose soil
+    functions (branches on the loading curve, powers, the rotation angle's sine and cosine)
+    stay scalar (:func:`_state_run`); the deviator, wave speeds and time step, vectorised
+    again (:func:`_response_run`).
     """
     nu = _U(ni)
-    for j in prange(nj):
-        _kinematics_run(_U(j), nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr,
-                        f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
-                        o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz,
-                        spin_rz)
-    # second pass, scalar: the equation of state, the yield stress, the rotation angle
-    for c in prange(ni * nj):
-        v_new = new_volume[c]
-        if not (v_new > 0.0):
+    nb = min(max(n_blocks, 1), nj)
+    for blk in prange(nb):
+        j0 = blk * nj // nb
+        j1 = (blk + 1) * nj // nb
+        # the last block also moves the top node row, which has no cells
+        for j in range(j0, j1 + 1 if j1 == nj else j1):
+            _move_row(_U(j), nu, j < nj, start_r, start_z, vel_r, vel_z, dt, axisymmetric,
+                      o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z, o_size)
+        for j in range(j0, j1):
+            _kinematics_run(_U(j), nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr,
+                            f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, o_volume,
+                            o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz,
+                            spin_rz)
+        for j in range(j0, j1):
+            _state_run(_U(j), nu, hydrodynamic, dt, mat, rho_star, o_volume, spin_rz, o_rho,
+                       o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin)
+        for j in range(j0, j1):
+            _response_run(_U(j), nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr,
+                          s_zz, s_rz, w_plastic, start_volume, o_volume, o_size, rate_rr,
+                          rate_zz, rate_tt, rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr,
+                          o_s_zz, o_s_rz, o_rho, o_rho_star, o_w_plastic, o_p, o_z_long,
+                          o_z_shear, o_c_long, o_shear_strength, o_dt, o_bad)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _state_run(ju, nu, hydrodynamic, dt, mat, rho_star, new_volume, spin_rz, o_rho,
+               o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin):
+    """Scalar pass of :func:`advance_cells` over the cells of row ``ju``: maximum density,
+    pressure, squared bulk wave speed (in ``o_c_long`` for now), yield stress (in
+    ``o_shear_strength`` for now) and the cosine and sine of the rotation angle."""
+    for i in range(nu):
+        c = ju * nu + i
+        if not (new_volume[c] > 0.0):
             continue
         rho = o_rho[c]
         rs = update_max_density(rho, rho_star[c], mat)
@@ -738,14 +789,6 @@ def update_cells(ni, nj, axisymmetric, dt, mat, hydrodynamic, cfl, max_volume_ch
             theta = spin_rz[c] * dt
             rot_cos[c] = np.cos(theta)
             rot_sin[c] = np.sin(theta)
-    # third pass, vectorised: the deviator (rotation, elastic trial, return), wave speeds,
-    # impedances, the next time step and the checks
-    for j in prange(nj):
-        _response_run(_U(j), nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s_zz,
-                      s_rz, w_plastic, start_volume, new_volume, new_size, rate_rr, rate_zz,
-                      rate_tt, rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz,
-                      o_rho, o_rho_star, o_w_plastic, o_p, o_z_long, o_z_shear, o_c_long,
-                      o_shear_strength, o_dt, o_bad)
 
 
 @numba.njit(**_ROW_JIT)
@@ -754,8 +797,8 @@ def _response_run(ju, nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s
                   rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz, o_rho,
                   o_rho_star, o_w_plastic, o_p, o_z_long, o_z_shear, o_c_long, o_shear_strength,
                   o_dt, o_bad):
-    """Third pass of :func:`update_cells` over the cells of row ``ju`` (``o_c_long`` holds the
-    squared bulk wave speed and ``o_shear_strength`` the yield stress from the second pass).
+    """Last pass of :func:`advance_cells` over the cells of row ``ju`` (``o_c_long`` holds the
+    squared bulk wave speed and ``o_shear_strength`` the yield stress from :func:`_state_run`).
     A cell whose new volume is not positive gets ``o_bad = 1``, ``o_dt = 0``, ``o_rho = NaN``.
     """
     for i in range(nu):
@@ -814,7 +857,7 @@ def _corner_force(m_rr, m_rz, m_zz, b_r, b_z, vr, vz):
 def _kinematics_run(ju, nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr, f_s_zz,
                     f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
                     o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz):
-    """First pass of :func:`update_cells` over the cells of row ``ju``: momentum, energy,
+    """Second pass of :func:`advance_cells` over the cells of row ``ju``: momentum, energy,
     density and the strain rates and spin of the step (every address affine in i, no calls:
     LLVM vectorises it)."""
     for i in range(nu):
@@ -961,7 +1004,5 @@ def _serial_twin(kernel, name):
     return numba.njit(cache=True, error_model="numpy")(g)
 
 
-corner_terms_serial = _serial_twin(corner_terms, "corner_terms_serial")
-gather_solve_serial = _serial_twin(gather_solve, "gather_solve_serial")
-move_geometry_serial = _serial_twin(move_geometry, "move_geometry_serial")
-update_cells_serial = _serial_twin(update_cells, "update_cells_serial")
+nodal_fluxes_serial = _serial_twin(nodal_fluxes, "nodal_fluxes_serial")
+advance_cells_serial = _serial_twin(advance_cells, "advance_cells_serial")

@@ -15,7 +15,7 @@ import numpy as np
 
 from soilpen.errors import ConfigError
 
-# Boundary-condition kinds of a node, applied in the nodal solver (see kernels.gather_solve).
+# Boundary-condition kinds of a node, applied in the nodal solver (see kernels.nodal_fluxes).
 BC_FREE = 0
 """No constraint: traction-free surface, or an interior node."""
 BC_SLIP = 1

@@ -32,12 +32,12 @@ unstable above about 0.7 on square cells (found by the verification tests: at 0.
 energy grows without bound while the total still balances)."""
 
 #: Grids with fewer cells run the serial kernels whatever the number of numba threads. Each
-#: parallel loop hands its rows to the threading layer's workers, and a cycle has twelve such
-#: loops: on the 2-core development machine (AMD EPYC, workqueue layer) two threads made the
-#: full cycle slower below about this size (5 000 cells: 398 ns per cell-cycle on one thread,
-#: 646 on two; 20 000 cells: 445 against 573, and 340 against 335 in another run) and faster
-#: above it (80 000 cells: 393 against 310, best of 7).
-PARALLEL_MIN_CELLS = 40_000
+#: parallel loop hands its rows to the threading layer's workers (60-75 us per hand-off with
+#: the workqueue layer on the 2-core AMD EPYC), and a cycle has six such loops (kernels.
+#: nodal_fluxes and kernels.advance_cells cut the rows into one block per thread). Whole
+#: reversed runs (flat head, 335 m/s, to H/d = 1.5, one against two threads): 5 000 cells 8.6 s
+#: against 10.6 s; 9 800 cells 34.0 against 30.8 s; 20 000 cells 130 against 96 s.
+PARALLEL_MIN_CELLS = 10_000
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ class Solver:
         self._vel_pred = (np.zeros(nn), np.zeros(nn))
         self._force_pred = (np.zeros(nn), np.zeros(nn))
         self._dt_cell = np.zeros(n)
-        # scratch of update_cells: strain rates (4), spin, cosine and sine of the rotation angle
+        # scratch of advance_cells: strain rates (4), spin, cosine and sine of the rotation angle
         self._update_scratch = [np.zeros(n) for _ in range(7)]
         self._bad = np.zeros(n, dtype=np.int8)
         rho0, rho_star0 = initial_state(self.material)
@@ -323,19 +323,19 @@ class Solver:
     def _fluxes(self, r, z, geo: Geometry, st: CellState, prev, vel, force,
                 stage_dt: float) -> None:
         g = self.grid
-        # the impedances follow the node velocities of the previous stage (``prev``; it may be
-        # the same array as ``vel``: it is read before the nodes are solved)
+        # the impedances follow the node velocities of the previous stage (``prev``, never the
+        # array ``vel`` the nodes are solved into: kernels.nodal_fluxes solves some nodes
+        # before it has read all of ``prev``)
         serial = self._serial()
-        corner_terms = kern.corner_terms_serial if serial else kern.corner_terms
-        gather_solve = kern.gather_solve_serial if serial else kern.gather_solve
-        corner_terms(g.ni, g.nj, r, z, self.axisymmetric, st.u_r, st.u_z, st.s_rr, st.s_zz,
-                     st.s_rz, st.p, st.z_long, st.z_shear, st.shear_strength,
-                     self.numerics.second_order,
-                     st.rho, st.rho_star, self.material, prev[0], prev[1], self._corner)
+        nodal_fluxes = kern.nodal_fluxes_serial if serial else kern.nodal_fluxes
         m_rr, m_rz, m_zz, b_r, b_z = self._msys
         bc = self.boundary
-        gather_solve(g.ni, g.nj, self._corner, bc.kind, bc.n_r, bc.n_z, bc.u_r, bc.u_z,
-                     m_rr, m_rz, m_zz, b_r, b_z, vel[0], vel[1], force[0], force[1])
+        nodal_fluxes(g.ni, g.nj, 1 if serial else numba.get_num_threads(), r, z,
+                     self.axisymmetric, st.u_r, st.u_z, st.s_rr, st.s_zz, st.s_rz, st.p,
+                     st.z_long, st.z_shear, st.shear_strength, self.numerics.second_order,
+                     st.rho, st.rho_star, self.material, prev[0], prev[1], self._corner,
+                     bc.kind, bc.n_r, bc.n_z, bc.u_r, bc.u_z, m_rr, m_rz, m_zz, b_r, b_z,
+                     vel[0], vel[1], force[0], force[1])
         for contact in self.contacts:
             contact.apply(stage_dt, self._msys, vel, force)
 
@@ -348,23 +348,22 @@ class Solver:
                  r_out, z_out, geo_out: Geometry) -> None:
         g = self.grid
         serial = self._serial()
-        move_geometry = kern.move_geometry_serial if serial else kern.move_geometry
-        update_cells = kern.update_cells_serial if serial else kern.update_cells
-        move_geometry(g.ni, g.nj, self.nodes.r, self.nodes.z, vel[0], vel[1], dt,
-                      self.axisymmetric, r_out, z_out, geo_out.area, geo_out.volume,
-                      geo_out.centre_r, geo_out.centre_z, geo_out.size)
+        advance_cells = kern.advance_cells_serial if serial else kern.advance_cells
         st = self.cells
-        update_cells(g.ni, g.nj, self.axisymmetric, dt, self.material, self.hydrodynamic,
-                     self.numerics.cfl, self.numerics.max_volume_change,
-                     r_f, z_f, geo_f.area, geo_f.volume, st_f.s_rr, st_f.s_zz, st_f.p,
-                     self._corner, vel[0], vel[1],
-                     self.mass, st.u_r, st.u_z, st.s_rr, st.s_zz, st.s_rz, st.rho_star,
-                     st.e_int, st.w_plastic,
-                     self.geometry.volume, geo_out.volume, geo_out.size, *self._update_scratch,
-                     out.u_r, out.u_z, out.s_rr, out.s_zz, out.s_rz, out.rho, out.rho_star,
-                     out.e_int, out.w_plastic, out.p, out.z_long, out.z_shear, out.c_long,
-                     out.shear_strength,
-                     self._dt_cell, self._bad)
+        advance_cells(g.ni, g.nj, 1 if serial else numba.get_num_threads(), self.axisymmetric,
+                      dt, self.material, self.hydrodynamic, self.numerics.cfl,
+                      self.numerics.max_volume_change,
+                      r_f, z_f, geo_f.area, geo_f.volume, st_f.s_rr, st_f.s_zz, st_f.p,
+                      self._corner, vel[0], vel[1],
+                      self.nodes.r, self.nodes.z, self.mass, st.u_r, st.u_z, st.s_rr, st.s_zz,
+                      st.s_rz, st.rho_star, st.e_int, st.w_plastic, self.geometry.volume,
+                      *self._update_scratch,
+                      r_out, z_out, geo_out.area, geo_out.volume, geo_out.centre_r,
+                      geo_out.centre_z, geo_out.size,
+                      out.u_r, out.u_z, out.s_rr, out.s_zz, out.s_rz, out.rho, out.rho_star,
+                      out.e_int, out.w_plastic, out.p, out.z_long, out.z_shear, out.c_long,
+                      out.shear_strength,
+                      self._dt_cell, self._bad)
 
     def _try_cycle(self, dt: float) -> int:
         """One predictor-corrector cycle into the scratch buffers; the first bad cell or -1."""

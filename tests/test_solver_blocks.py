@@ -1,0 +1,67 @@
+"""The two stage kernels cut the rows into blocks, one per thread (kernels.nodal_fluxes,
+kernels.advance_cells). Every cell and node does the same operations whatever the blocks, so
+any number of blocks must give the same state to the bit: one block (the serial copy), two
+(two threads), an odd number, one block per row, more blocks than rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from soilpen.scenarios.reversed import ReversedRun, ReversedSettings
+from soilpen.solver import kernels as kern
+
+
+@pytest.fixture(scope="module")
+def captured():
+    """Arguments of one call of each kernel in the middle of a short reversed run (the head
+    in contact, plastic flow under it), captured from the stepper."""
+    settings = ReversedSettings(head="hemisphere", velocity_m_s=300.0, cells_per_radius=4,
+                                diameter_m=0.02, container_diameter_m=0.06,
+                                container_length_m=0.03, final_depth_ratio=0.3)
+    run = ReversedRun(settings)
+    for _ in range(40):
+        info = run.solver.step()
+        run.contact.tip_z_m += settings.velocity_m_s * info.dt_s
+    calls = {}
+    originals = {name: getattr(kern, name) for name in ("nodal_fluxes_serial",
+                                                        "advance_cells_serial")}
+
+    def recorder(name):
+        def record(*args):
+            calls.setdefault(name, tuple(a.copy() if isinstance(a, np.ndarray) else a
+                                         for a in args))
+            return originals[name](*args)
+        return record
+
+    try:
+        for name in originals:
+            setattr(kern, name, recorder(name))
+        run.solver.step()
+    finally:
+        for name, f in originals.items():
+            setattr(kern, name, f)
+    return run.grid, calls
+
+
+def _outputs(kernel, args, n_blocks):
+    """Run ``kernel`` on fresh copies of ``args`` with ``n_blocks`` (the third argument)."""
+    fresh = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+    fresh[2] = n_blocks
+    kernel(*fresh)
+    return [a for a in fresh if isinstance(a, np.ndarray)]
+
+
+@pytest.mark.parametrize("name", ["nodal_fluxes", "advance_cells"])
+def test_any_number_of_blocks_gives_the_same_state(captured, name):
+    grid, calls = captured
+    args = calls[f"{name}_serial"]
+    assert args[0] == grid.ni and args[1] == grid.nj and args[2] == 1
+    reference = _outputs(getattr(kern, f"{name}_serial"), args, 1)
+    for n_blocks in (2, 3, grid.nj, grid.nj + 5):
+        for kernel in (getattr(kern, f"{name}_serial"), getattr(kern, name)):
+            for ref, out in zip(reference, _outputs(kernel, args, n_blocks), strict=True):
+                np.testing.assert_array_equal(out, ref, err_msg=f"{n_blocks} blocks")
+    # and the kernel did write something: the outputs differ from its inputs
+    assert any(not np.array_equal(a, b) for a, b in
+               zip(reference, [a for a in args if isinstance(a, np.ndarray)], strict=True))
