@@ -47,6 +47,7 @@ from rich.text import Text
 
 import soilpen
 from soilpen.errors import ConfigError, SimulationError, SoilpenError
+from soilpen.progress_lines import ProgressLines
 
 __all__ = ["app", "main"]
 
@@ -154,9 +155,11 @@ class _ProgressReporter:
     The last values are kept in :attr:`fraction` and :attr:`message`.
     """
 
-    def __init__(self, bar: Progress, task: Any) -> None:
+    def __init__(self, bar: Progress, task: Any, lines: Callable[[float, str], None] | None = None
+                 ) -> None:
         self._bar = bar
         self._task = task
+        self._lines = lines
         self.fraction = 0.0
         self.message = ""
 
@@ -168,11 +171,15 @@ class _ProgressReporter:
         if message:
             self.message = str(message)
         self._bar.update(self._task, completed=self.fraction, description=self.message)
+        if self._lines is not None:
+            self._lines(self.fraction, self.message)
 
 
 @contextlib.contextmanager
 def progress_bar(label: str, *, console: Console | None = None) -> Iterator[_ProgressReporter]:
-    """A rich progress bar on stderr (label, bar, %, elapsed, ETA) that stays on screen.
+    """A rich progress bar on stderr (label, bar, %, elapsed, ETA) that stays on screen; on a
+    console that is not a terminal (a log file), also a plain line every 10 % or minute
+    (:class:`soilpen.progress_lines.ProgressLines`), since rich draws no live bar there.
 
     Yields
     ------
@@ -189,9 +196,10 @@ def progress_bar(label: str, *, console: Console | None = None) -> Iterator[_Pro
         console=console or _stderr(),
         transient=False,
     )
+    lines = None if bar.console.is_terminal else ProgressLines(bar.console, label)
     with bar:
         task = bar.add_task(label, total=1.0)
-        reporter = _ProgressReporter(bar, task)
+        reporter = _ProgressReporter(bar, task, lines)
         reporter.message = label
         yield reporter
 

@@ -44,6 +44,7 @@ from soilpen.io.results import (
     provenance,
     to_jsonable,
 )
+from soilpen.progress_lines import ProgressLines
 
 __all__ = [
     "RESULT_FILE",
@@ -613,11 +614,17 @@ def rich_run_progress(label: str = "runs", *, console: Any = None) -> Iterator[P
         TextColumn("runs, {task.fields[running]} running, ETA {task.fields[eta]}"),
         TextColumn("{task.fields[message]}", style="dim"),
     )
+    # no live bar off a terminal (a log file): plain lines as runs finish, at most every minute
+    lines = None if out.is_terminal else ProgressLines(out, label, step=1e-9)
     with Progress(*columns, console=out, transient=False) as bar:
         task = bar.add_task(label, total=None, running=0, eta="?", message="")
 
         def update(done: int, running: int, total: int, message: str) -> None:
             bar.update(task, completed=done, total=total, running=running,
                        eta=_format_seconds(eta(done, total)), message=message)
+            if lines is not None and total:
+                lines(done / total, f"{done}/{total} runs, {running} running, ETA "
+                                    f"{_format_seconds(eta(done, total))}"
+                                    + (f", {message}" if message else ""))
 
         yield update
