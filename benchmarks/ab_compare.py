@@ -17,7 +17,6 @@ Writes benchmarks/results/ab_compare.json (and prints it).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import shutil
@@ -63,6 +62,8 @@ def _advance(run, cycles: int) -> None:
 
 
 def main() -> None:
+    from _report import write_report
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base-src", type=Path, required=True)
     parser.add_argument("--m", type=int, default=20)
@@ -75,8 +76,6 @@ def main() -> None:
         sys.exit(f"--base-src: no soilpen package in {args.base_src}")
 
     import numba
-
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
 
     numba.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
@@ -104,13 +103,8 @@ def main() -> None:
         "ns_per_cell_cycle_new_best": min(times["new"]),
         "ns_per_cell_cycle_new_median": statistics.median(times["new"]),
         "new_over_base_median_ratio": statistics.median(ratios),
-        "provenance": provenance(),
     }
-    out = Path(__file__).parent / "results" / "ab_compare.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(to_jsonable(report), indent=2)
-    atomic_write_text(out, text + "\n")
-    print(text)
+    write_report("ab_compare.json", report)
 
 
 if __name__ == "__main__":

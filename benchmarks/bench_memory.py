@@ -13,11 +13,9 @@ and the store's read for ownership), for arrays inside and outside the caches.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import time
-from pathlib import Path
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
@@ -32,7 +30,7 @@ def _triad(a, b, c, s):
 
 
 def main() -> None:
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
+    from _report import write_report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
@@ -54,12 +52,8 @@ def main() -> None:
                          "gb_per_s_median": 32 * n / statistics.median(times) / 1e9})
     report = {"kernel": "a = b + s c, 32 bytes per element", "results": rows,
               "threading_layer": os.environ.get("NUMBA_THREADING_LAYER"),
-              "provenance": provenance()}
-    out = Path(__file__).parent / "results" / "memory_bandwidth.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(to_jsonable(report), indent=2)
-    atomic_write_text(out, text + "\n")
-    print(text)
+}
+    write_report("memory_bandwidth.json", report)
 
 
 if __name__ == "__main__":

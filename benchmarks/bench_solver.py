@@ -9,16 +9,14 @@ the numbers (the median of the blocks shows how much).
 from __future__ import annotations
 
 import argparse
-import json
 import os
-from pathlib import Path
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 
 def main() -> None:
+    from _report import write_report
     from soilpen.bench import run_benchmark
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, default=80_000)
@@ -27,12 +25,7 @@ def main() -> None:
     args = parser.parse_args()
     report = run_benchmark(cells=args.cells, repeats=args.repeats,
                            threads=[int(t) for t in args.threads.split(",")])
-    report["provenance"] = provenance()
-    out = Path(__file__).parent / "results" / "solver_bench.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(to_jsonable(report), indent=2)
-    atomic_write_text(out, text + "\n")
-    print(text)
+    write_report("solver_bench.json", report)
 
 
 if __name__ == "__main__":
