@@ -372,8 +372,8 @@ def nodal_fluxes(ni, nj, n_blocks, node_r, node_z, axisymmetric, u_r, u_z, s_rr,
     stress of the cell are reconstructed at the node with limited logical slopes. The corner
     force on the cell is then ``F_pc = M_pc U_p - b_pc``. The longitudinal impedance of each
     half-edge follows the wave it carries (:func:`_edge_impedance`), judged with the node
-    velocities ``prev_vel`` of the previous stage (read before any node is solved: ``prev``
-    and ``vel`` must be different arrays).
+    velocities ``prev_vel`` of the previous stage (``prev`` and ``vel`` must be different
+    arrays: some nodes are solved before all of ``prev`` has been read).
 
     Each node sums the corner terms of its (up to four) cells and is solved: the nodal systems
     ``M_p U_p = b_p`` (kept in ``m_*``, ``b_*`` for the contact constraints), node velocities
