@@ -33,14 +33,16 @@ def _copy_as_base(src: Path, dest: Path) -> None:
     """Copy ``src/soilpen`` to ``dest/soilpen_base`` with its imports renamed."""
     target = dest / "soilpen_base"
     shutil.copytree(src / "soilpen", target, ignore=shutil.ignore_patterns("__pycache__"))
-    pattern = re.compile(r"\bsoilpen(?=[. ])|\bsoilpen$", re.MULTILINE)
+    # every dotted module path (imports and the registries' "soilpen.x" strings) and the bare
+    # package in import lines; "soilpen_base." itself does not match
+    dotted = re.compile(r"\bsoilpen(?=\.)")
+    bare = re.compile(r"\bsoilpen\b(?![._])")
     for path in target.rglob("*.py"):
-        text = path.read_text()
         lines = []
-        for line in text.splitlines(keepends=True):
-            stripped = line.lstrip()
-            if stripped.startswith(("import ", "from ")):
-                line = pattern.sub("soilpen_base", line)
+        for line in path.read_text().splitlines(keepends=True):
+            line = dotted.sub("soilpen_base", line)
+            if line.lstrip().startswith(("import ", "from ")):
+                line = bare.sub("soilpen_base", line)
             lines.append(line)
         path.write_text("".join(lines))
 
@@ -48,6 +50,8 @@ def _copy_as_base(src: Path, dest: Path) -> None:
 def _make_run(package: str, m: int, min_parallel: int | None):
     reversed_mod = __import__(f"{package}.scenarios.reversed", fromlist=["ReversedRun"])
     stepper = __import__(f"{package}.solver.stepper", fromlist=["Solver"])
+    if not stepper.kern.__name__.startswith(package + "."):
+        sys.exit(f"{package} imports another version's kernels: {stepper.kern.__name__}")
     if min_parallel is not None:
         stepper.PARALLEL_MIN_CELLS = min_parallel
     settings = reversed_mod.ReversedSettings(head="flat", velocity_m_s=335.0,

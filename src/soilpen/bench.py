@@ -53,7 +53,7 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
     import numba
 
     from soilpen.scenarios.reversed import ReversedRun, ReversedSettings
-    from soilpen.solver.stepper import PARALLEL_MIN_CELLS, set_threads
+    from soilpen.solver.stepper import set_threads
 
     if cells < 200:
         raise ConfigError(f"cells: at least 200, got {cells}")
@@ -105,8 +105,8 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
             blocks.append((time.perf_counter() - t0) / cycles / n_cells * 1e9)
         report["results"].append({
             "threads": used,
-            # below PARALLEL_MIN_CELLS the stepper runs the serial kernels on any thread count
-            "parallel_kernels": used > 1 and n_cells >= PARALLEL_MIN_CELLS,
+            # small grids run the serial kernels on any thread count (Solver.row_blocks)
+            "parallel_kernels": solver.row_blocks() > 1,
             "ns_per_cell_cycle_best": min(blocks),
             "ns_per_cell_cycle_median": statistics.median(blocks),
             "ns_per_cell_cycle_blocks": blocks,

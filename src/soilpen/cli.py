@@ -155,8 +155,7 @@ class _ProgressReporter:
     The last values are kept in :attr:`fraction` and :attr:`message`.
     """
 
-    def __init__(self, bar: Progress, task: Any, lines: Callable[[float, str], None] | None = None
-                 ) -> None:
+    def __init__(self, bar: Progress, task: Any, lines: ProgressFn | None = None) -> None:
         self._bar = bar
         self._task = task
         self._lines = lines

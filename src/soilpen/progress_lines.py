@@ -28,7 +28,8 @@ class ProgressLines:
     interval_s : float
         At most this long between two lines while the progress moves [s].
     step : float
-        A line whenever the fraction done has grown by this much (0.1: every 10 %).
+        A line whenever the fraction done has grown by this much (0.1: every 10 %; 0: whenever
+        it grows at all).
     """
 
     def __init__(self, console: Any, label: str, *, interval_s: float = 60.0,
@@ -48,8 +49,8 @@ class ProgressLines:
             return
         now = time.monotonic()
         done = fraction >= 1.0
-        due = (fraction >= self._last_fraction + self._step
-               or now - self._last_time >= self._interval_s
+        grown = fraction > self._last_fraction and fraction >= self._last_fraction + self._step
+        due = (grown or now - self._last_time >= self._interval_s
                or (done and not self._finished))
         if not due or (self._finished and done):
             return

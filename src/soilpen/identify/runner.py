@@ -615,7 +615,7 @@ def rich_run_progress(label: str = "runs", *, console: Any = None) -> Iterator[P
         TextColumn("{task.fields[message]}", style="dim"),
     )
     # no live bar off a terminal (a log file): plain lines as runs finish, at most every minute
-    lines = None if out.is_terminal else ProgressLines(out, label, step=1e-9)
+    lines = None if out.is_terminal else ProgressLines(out, label, step=0.0)
     with Progress(*columns, console=out, transient=False) as bar:
         task = bar.add_task(label, total=None, running=0, eta="?", message="")
 

@@ -326,11 +326,11 @@ class Solver:
         # the impedances follow the node velocities of the previous stage (``prev``, never the
         # array ``vel`` the nodes are solved into: kernels.nodal_fluxes solves some nodes
         # before it has read all of ``prev``)
-        serial = self._serial()
-        nodal_fluxes = kern.nodal_fluxes_serial if serial else kern.nodal_fluxes
+        blocks = self.row_blocks()
+        nodal_fluxes = kern.nodal_fluxes if blocks > 1 else kern.nodal_fluxes_serial
         m_rr, m_rz, m_zz, b_r, b_z = self._msys
         bc = self.boundary
-        nodal_fluxes(g.ni, g.nj, 1 if serial else numba.get_num_threads(), r, z,
+        nodal_fluxes(g.ni, g.nj, blocks, r, z,
                      self.axisymmetric, st.u_r, st.u_z, st.s_rr, st.s_zz, st.s_rz, st.p,
                      st.z_long, st.z_shear, st.shear_strength, self.numerics.second_order,
                      st.rho, st.rho_star, self.material, prev[0], prev[1], self._corner,
@@ -339,20 +339,21 @@ class Solver:
         for contact in self.contacts:
             contact.apply(stage_dt, self._msys, vel, force)
 
-    def _serial(self) -> bool:
-        """Whether this cycle runs the serial copies of the kernels (kernels._serial_twin
-        says why they exist): with one thread, or on a grid below PARALLEL_MIN_CELLS."""
-        return numba.get_num_threads() == 1 or self.grid.n_cells < PARALLEL_MIN_CELLS
+    def row_blocks(self) -> int:
+        """Blocks of rows the stage kernels cut the grid into this cycle, one per thread: 1
+        means the serial copies of the kernels (kernels._serial_twin says why they exist),
+        with one numba thread or on a grid below PARALLEL_MIN_CELLS."""
+        threads = numba.get_num_threads()
+        return 1 if self.grid.n_cells < PARALLEL_MIN_CELLS else threads
 
     def _advance(self, dt, r_f, z_f, geo_f: Geometry, st_f: CellState, vel, out: CellState,
                  r_out, z_out, geo_out: Geometry) -> None:
         g = self.grid
-        serial = self._serial()
-        advance_cells = kern.advance_cells_serial if serial else kern.advance_cells
+        blocks = self.row_blocks()
+        advance_cells = kern.advance_cells if blocks > 1 else kern.advance_cells_serial
         st = self.cells
-        advance_cells(g.ni, g.nj, 1 if serial else numba.get_num_threads(), self.axisymmetric,
-                      dt, self.material, self.hydrodynamic, self.numerics.cfl,
-                      self.numerics.max_volume_change,
+        advance_cells(g.ni, g.nj, blocks, self.axisymmetric, dt, self.material,
+                      self.hydrodynamic, self.numerics.cfl, self.numerics.max_volume_change,
                       r_f, z_f, geo_f.area, geo_f.volume, st_f.s_rr, st_f.s_zz, st_f.p,
                       self._corner, vel[0], vel[1],
                       self.nodes.r, self.nodes.z, self.mass, st.u_r, st.u_z, st.s_rr, st.s_zz,
