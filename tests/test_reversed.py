@@ -140,6 +140,24 @@ def test_large_friction_stops_the_slip_of_the_face_nodes():
     assert slip[10.0] <= 1e-12  # sticking: r stays at its initial value to round-off
 
 
+def test_edge_force_is_the_axial_force_on_the_outermost_contact_node():
+    """edge_force_N is the axial force the head puts on the last candidate in contact (the one
+    farthest from the axis), the node force the nodal solver applied (2 pi force_z); it is part
+    of force_N, and 0 before any contact."""
+    run = ReversedRun(_settings(velocity_m_s=200.0))
+    assert run.contact.edge_force_N() == 0.0
+    while run.depth_m < 0.2 * D:
+        _advance(run, 200.0)
+        on = np.flatnonzero(run.contact.active)
+        outer = run.contact.candidates[on[-1]]
+        assert run.solver.nodes.r[outer] == np.max(run.solver.nodes.r[run.contact.candidates[on]])
+        expected = 2.0 * math.pi * float(run.solver.nodes.force_z[outer])
+        edge = run.contact.edge_force_N()
+        assert edge == pytest.approx(expected, rel=1e-12, abs=1e-12 * abs(expected))
+        total = run.contact.forces_N()["force_N"]
+        assert 0.0 < edge < total
+
+
 # --------------------------------------------------------------------------- release
 
 def test_withdrawing_head_releases_the_soil_without_tension():

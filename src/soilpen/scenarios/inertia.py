@@ -370,6 +370,7 @@ _HISTORY = {
     "friction_force_N": ("N", "friction part of the resistance force"),
     "force_normalized": ("1", "F / (rho0 V Vk S), Vk = 120 m/s"),
     "contact_nodes": ("1", "number of soil nodes in contact with the head"),
+    "edge_force_N": ("N", "axial force on the outermost soil node in contact (docs/reversed.md)"),
     "side_wall_force_N": ("N", "normal force of the soil on the far side wall"),
     "bottom_wall_force_N": ("N", "normal force of the soil on the bottom wall"),
     "body_kinetic_J": ("J", "kinetic energy of the body"),
@@ -433,6 +434,7 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
         series["force_normalized"].append(force["force_N"] / (rho0 * v * PAPER_SOUND_SPEED_M_S
                                                               * area) if v > 0 else math.nan)
         series["contact_nodes"].append(float(np.count_nonzero(c.active)))
+        series["edge_force_N"].append(c.edge_force_N())
         series["side_wall_force_N"].append(side)
         series["bottom_wall_force_N"].append(bottom)
         series["body_kinetic_J"].append(ke)

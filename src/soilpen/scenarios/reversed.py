@@ -247,6 +247,7 @@ _HISTORY = {
     "face_pressure_Pa": ("Pa", "mean soil pressure on the face in contact"),
     "face_normal_stress_Pa": ("Pa", "mean normal contact stress on the face"),
     "contact_nodes": ("1", "number of soil nodes in contact with the head"),
+    "edge_force_N": ("N", "axial force on the outermost soil node in contact (docs/reversed.md)"),
     "side_wall_force_N": ("N", "normal force of the soil on the container side wall"),
     "bottom_wall_force_N": ("N", "normal force of the soil on the container bottom"),
     "kinetic_J": ("J", "kinetic energy of the soil"),
@@ -299,6 +300,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
         series["face_pressure_Pa"].append(p_face)
         series["face_normal_stress_Pa"].append(sn_face)
         series["contact_nodes"].append(float(np.count_nonzero(run.contact.active)))
+        series["edge_force_N"].append(run.contact.edge_force_N())
         series["side_wall_force_N"].append(side)
         series["bottom_wall_force_N"].append(bottom)
         series["kinetic_J"].append(e["kinetic_J"])

@@ -299,6 +299,21 @@ class RigidHeadContact:
         self._stage = 0
         return self.velocity_m_s, self.tip_z_m
 
+    def edge_force_N(self, axisymmetric: bool = True) -> float:
+        """Axial force [N] on the last candidate in contact counted from the axis (the
+        candidates run along the surface from the axis outwards), from the last stage applied.
+
+        On a flat head this node, next to the edge, also carries the stress of the soil cell
+        that the flow wraps round the edge (docs/reversed.md, "Why the flat head's force
+        rises"): its share of the force is the measure of that grid effect. 0 without contact.
+        """
+        on = np.flatnonzero(self.active)
+        if on.size == 0:
+            return 0.0
+        k = int(on[-1])
+        scale = 2.0 * math.pi if axisymmetric else 1.0
+        return scale * float(self.normal_force[k] * self._n_z[k] + self.friction_z[k])
+
     def forces_N(self, axisymmetric: bool = True) -> dict[str, float]:
         """Axial force of the soil on the head [N] (positive: resisting the motion), and its
         normal and friction parts, from the last stage applied."""
