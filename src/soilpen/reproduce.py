@@ -92,7 +92,10 @@ FIGURES: dict[str, tuple[str, str]] = {
               "velocity (open markers: no plateau found, the value is the rule's estimate)."),
     "fig5a": ("fig5a_grid_flat.png",
               "Fig. 5a: deformed Lagrangian grid near the flat head (cells coloured by "
-              "pressure); the cylindrical part of the projectile dashed."),
+              "pressure); the cylindrical part of the projectile dashed. The cells at the "
+              "face's edge wrap round the corner (the grid cannot slip there) and overlap the "
+              "head; their stress loads the outermost face nodes and makes the force rise "
+              "with depth (docs/reversed.md, 'Why the flat head's force rises')."),
     "fig5b": ("fig5b_grid_hemisphere.png",
               "Fig. 5b: deformed Lagrangian grid near the hemispherical head."),
     "fig6": ("fig6_depth_velocity.png",
