@@ -158,6 +158,25 @@ def test_edge_force_is_the_axial_force_on_the_outermost_contact_node():
         assert 0.0 < edge < total
 
 
+def test_summary_gives_the_edge_node_part_of_the_plateau(tmp_path):
+    """quasistationary_edge_force_N is the time mean of edge_force_N over the plateau window
+    (trapezoids with the window's ends interpolated, done here with numpy), and
+    edge_force_share its ratio to the plateau force; on a flat head the edge node carries a
+    real part of it, less than all."""
+    res = run_reversed(_settings(velocity_m_s=300.0, final_depth_ratio=0.8), tmp_path)
+    h = read_history(tmp_path / "history.nc")
+    t, edge = h["time_s"].values, h["edge_force_N"].values
+    t0, t1 = res["plateau_time_s"]
+    inside = (t > t0) & (t < t1)
+    tt = np.concatenate([[t0], t[inside], [t1]])
+    ee = np.concatenate([[np.interp(t0, t, edge)], edge[inside], [np.interp(t1, t, edge)]])
+    expected = float(np.trapezoid(ee, tt) / (t1 - t0))
+    assert res["quasistationary_edge_force_N"] == pytest.approx(expected, rel=1e-9)
+    share = res["edge_force_share"]
+    assert share == pytest.approx(expected / res["quasistationary_force_N"], rel=1e-12)
+    assert 0.05 < share < 0.95
+
+
 # --------------------------------------------------------------------------- release
 
 def test_withdrawing_head_releases_the_soil_without_tension():

@@ -394,6 +394,10 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
     face_sn = plateau.mean_over_window(t, np.asarray(series["face_normal_stress_Pa"])) \
         if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
+    # the part of the plateau the outermost contact node carries (docs/reversed.md, "Why the
+    # flat head's force rises")
+    edge = plateau.mean_over_window(t, np.asarray(series["edge_force_N"])) \
+        if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
     window_force = window_face_p = math.nan
     if settings.force_window_depth_ratio is not None:
         window_force, window_face_p = _window_means(
@@ -426,6 +430,10 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "reflection_depth_ratio": v * reflection / d if math.isfinite(reflection) else math.inf,
         "mean_face_pressure_Pa": face_p,
         "mean_face_normal_stress_Pa": face_sn,
+        "quasistationary_edge_force_N": edge,
+        "edge_force_share": (edge / plateau.force_N if np.isfinite(edge)
+                             and np.isfinite(plateau.force_N) and plateau.force_N > 0
+                             else math.nan),
         "force_window_depth_ratio": (None if settings.force_window_depth_ratio is None
                                      else list(settings.force_window_depth_ratio)),
         "window_force_N": window_force,
