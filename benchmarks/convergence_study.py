@@ -17,7 +17,6 @@ Writes benchmarks/results/convergence_study.json and convergence_study.png (erro
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import time
@@ -126,7 +125,7 @@ def figure(result: dict, path: Path) -> None:
 
 
 def main() -> None:
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
+    from _report import RESULTS, write_report
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--cells", default="50,100,200,400,800,1600")
@@ -152,12 +151,8 @@ def main() -> None:
             print("shock", label, [f"{r['shock_speed_error_relative']:+.4f}" for r in rows],
                   flush=True)
             result["shock"].append({"label": label, "rows": rows})
-    out = Path(__file__).parent / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "convergence_study.json",
-                      json.dumps(to_jsonable({**result, "provenance": provenance()}),
-                                 indent=2) + "\n")
-    figure(result, out / "convergence_study.png")
+    write_report("convergence_study.json", result)
+    figure(result, RESULTS / "convergence_study.png")
 
 
 if __name__ == "__main__":

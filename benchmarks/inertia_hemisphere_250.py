@@ -12,7 +12,6 @@ result folder ``benchmarks/results/inertia_hemisphere_250/``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -36,8 +35,8 @@ def main() -> None:
     parser.add_argument("--name", default="inertia_hemisphere_250")
     args = parser.parse_args()
 
+    from _report import write_report
     from soilpen.depth import predict_depth
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
     from soilpen.scenarios.inertia import InertiaSettings, run_inertia
 
     settings = InertiaSettings(head="hemisphere", diameter_m=0.02, mass_kg=0.1,
@@ -56,11 +55,8 @@ def main() -> None:
         "demo_law_depth_m": law.depth_m,
         "demo_law_note": "sand_poncelet_demo is illustrative, not the paper's law",
         "settings": settings.model_dump(),
-        "provenance": provenance(),
     }
-    text = json.dumps(to_jsonable(report, nonfinite="null"), indent=2)
-    atomic_write_text(RESULTS / f"{args.name}.json", text + "\n")
-    print(text)
+    write_report(f"{args.name}.json", report)
 
 
 if __name__ == "__main__":

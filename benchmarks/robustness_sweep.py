@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import time
-from pathlib import Path
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
@@ -42,7 +41,8 @@ def one(head: str, velocity: float, m: int, depth: float, threads: int | None = 
 
 
 def main() -> None:
-    from soilpen.io.results import atomic_write_text, provenance, to_jsonable
+    from _report import write_report
+    from soilpen.io.results import to_jsonable
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--m", type=int, action="append", default=None)
@@ -59,10 +59,7 @@ def main() -> None:
                 print(json.dumps(to_jsonable(row)), flush=True)
                 rows.append(row)
         suffix = "" if args.heads == "flat,hemisphere" else "_" + args.heads.replace(",", "_")
-        out = Path(__file__).parent / "results" / f"robustness_m{m}{suffix}.json"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out, json.dumps(to_jsonable({"runs": rows, "provenance": provenance()}),
-                                          indent=2) + "\n")
+        write_report(f"robustness_m{m}{suffix}.json", {"runs": rows})
 
 
 if __name__ == "__main__":
