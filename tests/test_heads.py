@@ -179,6 +179,25 @@ def test_flat_head_face_and_corner():
     np.testing.assert_allclose(q.r_m, [0.3 * R, R, R, 0.5 * R], rtol=1e-13)
 
 
+@pytest.mark.parametrize("name", ["flat", "cone30", "cone75"])
+def test_a_point_on_the_shoulder_edge_keeps_the_nose_normal_to_round_off(name):
+    """A point on the edge where the nose meets the side, off it by round-off (one unit in the
+    last place, either way, in r and in z), gets the nose's normal at the edge, never the
+    side's: the contact of a soil node there must not depend on the last bit of its
+    coordinates. A point truly beside the body (1e-9 R out, behind the edge) gets the side's."""
+    head = HEADS[name]
+    r_e, z_e = head.radius_m, head.length_m
+    nose_r, nose_z = head.normal_at(np.array([head.arc_length_m]))
+    for dr in (-1.7e-18, 0.0, 1.7e-18):
+        for dz in (-1.7e-18, 0.0, 1.7e-18, 3.5e-18):
+            q = head.closest_point([r_e + dr], [z_e + dz])
+            assert abs(q.distance_m[0]) < 1e-15
+            np.testing.assert_allclose([q.normal_r[0], q.normal_z[0]],
+                                       [nose_r[0], nose_z[0]], atol=1e-12)
+    q = head.closest_point([r_e + 1e-9 * R], [z_e + 1e-6 * R])
+    np.testing.assert_allclose([q.normal_r[0], q.normal_z[0]], [1.0, 0.0], atol=1e-12)
+
+
 def test_ogive_of_half_calibre_is_the_hemisphere():
     og, hemi = OgivalHead(D, crh=0.5), HEADS["hemisphere"]
     assert og.length_m == pytest.approx(hemi.length_m, rel=1e-15)

@@ -177,6 +177,34 @@ def test_summary_gives_the_edge_node_part_of_the_plateau(tmp_path):
     assert 0.05 < share < 0.95
 
 
+def test_force_does_not_depend_on_the_last_bit_of_the_node_on_the_edge(monkeypatch):
+    """The grid's node column at r = R sits on the flat head's corner; built one unit in the
+    last place further out (as some m and diameters give it from linspace, e.g. m = 41, 47, 82
+    for d = 20 mm), the run gives the same force history to round-off. It was 10-20 % lower:
+    the corner node went to the side instead of the face."""
+    import soilpen.scenarios.reversed as rev
+
+    plain = rev.rectangular_grid
+
+    def nudged(*args):
+        g = plain(*args)
+        column = np.isclose(g.node_r_m, 0.5 * D, rtol=0.0, atol=1e-15)
+        g.node_r_m[column] = np.nextafter(0.5 * D, 1.0)
+        return g
+
+    forces = []
+    for grid in (plain, nudged):
+        monkeypatch.setattr(rev, "rectangular_grid", grid)
+        run = ReversedRun(_settings(velocity_m_s=335.0))
+        history = []
+        while run.depth_m < 0.1 * D:
+            _advance(run, 335.0)
+            history.append(run.contact.forces_N()["force_N"])
+        forces.append(np.array(history))
+    assert forces[0].size == forces[1].size > 10
+    np.testing.assert_allclose(forces[1], forces[0], rtol=1e-6)
+
+
 # --------------------------------------------------------------------------- release
 
 def test_withdrawing_head_releases_the_soil_without_tension():

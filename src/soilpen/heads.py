@@ -88,13 +88,26 @@ _ARC = 1.0
 def _closest_on_profile(r, z, prims, radius, dist, q_r, q_z, n_r, n_z):
     """Signed distance (negative inside), closest point and outward normal of the points
     ``(r[k], z[k])`` to the solid bounded by the primitives ``prims`` (see above), a convex
-    solid: a point is inside when it lies behind the primitive's outward normal at its
-    closest point. On ties the first primitive wins."""
+    solid: a point is outside when it lies in front of some primitive's supporting line (its
+    outward normal at the point of that primitive closest to it), inside when behind all of
+    them. (The sign from the closest primitive alone was wrong next to an edge: a soil node
+    sliding off the flat face past the corner, r = R + 4e-7 m, 1e-18 m behind the face plane
+    by round-off, was taken to be inside, with the normal pointing at the axis, and the
+    contact pulled it back onto the face.) On ties the first primitive wins, and so does a
+    primitive the point lies on to round-off (within 1e-12 of the radius): at an edge where two
+    primitives meet (the flat face and the side, a cone and the side) the nose's primitive,
+    listed first, keeps a point that is on the edge. Without that rule a soil node on the flat
+    head's corner went to the face or to the side by one unit in the last place of its
+    coordinates (r = R or R + 1.7e-18 m, as a grid's linspace or a sum of cell sizes gives
+    it), and the entry peak of a run with it by 20 % (m = 10, 335 m/s: 13.08 against 10.78).
+    """
+    on_tol2 = (1e-12 * radius) ** 2
     for k in range(r.shape[0]):
         pr = r[k]
         pz = z[k]
         best = np.inf
         br = bz = bnr = bnz = 0.0
+        outside = False
         for j in range(prims.shape[0]):
             if prims[j, 0] == _SEGMENT:
                 a_r, a_z = prims[j, 1], prims[j, 2]
@@ -118,16 +131,22 @@ def _closest_on_profile(r, z, prims, radius, dist, q_r, q_z, n_r, n_z):
                 cnr, cnz = math.cos(phi), -math.sin(phi)
                 cr, cz = c_r + rad * cnr, c_z + rad * cnz
             d2 = (pr - cr) ** 2 + (pz - cz) ** 2
-            if d2 < best:
+            if (pr - cr) * cnr + (pz - cz) * cnz > 0.0:
+                outside = True
+            if d2 < best and best > on_tol2:
                 best, br, bz, bnr, bnz = d2, cr, cz, cnr, cnz
         br = max(br, 0.0)  # an ogive's tip end can land at r = -1e-18 by round-off
         d = math.sqrt(best)
-        signed = -d if (pr - br) * bnr + (pz - bz) * bnz < 0.0 else d
-        # away from the surface the outward normal is the distance gradient; on it, the
-        # primitive's own normal (which is what the gradient tends to)
+        # away from the surface the outward normal is the distance gradient; on it (to
+        # round-off), the primitive's own normal, which is what the gradient tends to, and the
+        # offset along that normal (so that a contact closing the gap along the normal drives
+        # it to 0: the distance to an edge, which the normal cannot close, would grow)
         if d > 1e-12 * radius:
+            signed = d if outside else -d
             bnr = (pr - br) / signed
             bnz = (pz - bz) / signed
+        else:
+            signed = (pr - br) * bnr + (pz - bz) * bnz
         dist[k] = signed
         q_r[k] = br
         q_z[k] = bz
