@@ -345,7 +345,7 @@ def test_reversed_help_lists_the_options():
     for option in ("--head", "--velocity", "--cells-per-radius", "--out", "--diameter",
                    "--friction", "--soil", "--yield-form", "--container-diameter",
                    "--container-length", "--final-depth", "--snapshots", "--threads",
-                   "--cfl"):
+                   "--cfl", "--grading"):
         assert option in result.output
 
 
@@ -377,6 +377,7 @@ def test_tiny_cli_run_writes_summary_and_history(tmp_path):
     (["--container-diameter", "0.015"], "container_diameter_m"),
     (["--friction", "-0.1"], "friction"),
     (["--snapshots", "0.5,x"], "--snapshots"),
+    (["--grading", "0.9"], "grading"),
 ])
 def test_bad_input_is_one_line_exit_2_before_any_computation(tmp_path, monkeypatch, args,
                                                              field):

@@ -436,6 +436,10 @@ _ThreadsOpt = Annotated[int | None, typer.Option("--threads", min=1, help="numba
                                                  "(default: all).")]
 _CflOpt = Annotated[float | None, typer.Option("--cfl", help="Courant number, 0 < cfl <= 1 "
                                                "(default 0.4).")]
+_GradingOpt = Annotated[float | None, typer.Option("--grading", help="Growth ratio of the "
+                                                   "cells away from the head, 1 to 1.2 "
+                                                   "(default 1: square cells everywhere, as "
+                                                   "in the paper; 1.05 halves the cells).")]
 
 # Key results of one reversed run, in the order the table shows them.
 _REVERSED_TABLE = (
@@ -504,6 +508,7 @@ def reversed_cmd(
     snapshots: _SnapshotsOpt = None,
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
+    grading: _GradingOpt = None,
 ) -> None:
     """Reversed experiment: the rigid head at constant --velocity into soil in a rigid container.
 
@@ -517,7 +522,7 @@ def reversed_cmd(
             diameter_m=diameter, half_angle_deg=half_angle, crh=crh, friction=friction,
             soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
             container_length_m=container_length, final_depth_ratio=final_depth,
-            snapshots=snapshots, threads=threads, cfl=cfl)
+            snapshots=snapshots, threads=threads, cfl=cfl, grading=grading)
         run = _api("soilpen.scenarios.reversed", "run_reversed")
         with progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress:
             try:
@@ -553,6 +558,7 @@ def convergence_cmd(
     snapshots: _SnapshotsOpt = None,
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
+    grading: _GradingOpt = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address "
                                                   "(default: a local cluster; 'synchronous': "
                                                   "in this process).")] = None,
@@ -567,7 +573,8 @@ def convergence_cmd(
             head=head, velocity_m_s=velocity, diameter_m=diameter, half_angle_deg=half_angle,
             crh=crh, friction=friction, soil=soil, yield_form=yield_form,
             container_diameter_m=container_diameter, container_length_m=container_length,
-            final_depth_ratio=final_depth, snapshots=snapshots, threads=threads, cfl=cfl)
+            final_depth_ratio=final_depth, snapshots=snapshots, threads=threads, cfl=cfl,
+            grading=grading)
         run = _api("soilpen.scenarios.convergence", "run_convergence")
         with progress_bar(f"grid series {','.join(map(str, grids))}") as progress:
             results = run(settings, grids, out, progress, scheduler)

@@ -44,7 +44,7 @@ from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
 from soilpen.solver.contact import RigidHeadContact
-from soilpen.solver.mesh import rectangular_grid
+from soilpen.solver.mesh import graded_nodes, rectangular_grid, tensor_grid
 from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
 
 Progress = Callable[[float, str], None]
@@ -70,6 +70,12 @@ class ReversedSettings(StrictModel):
         Inner size of the rigid container; default 5 d each.
     cells_per_radius : int
         m: cells of size R/m.
+    grading : float
+        Growth ratio of the cells away from the head (1 to 1.2): square cells R/m for
+        r <= d and down to one diameter below the final depth, then each cell this many times
+        the one before it up to the walls. 1 (default): the paper's grid, square cells
+        everywhere. 1.05 halves the cells of the default container at m = 20 and leaves the
+        force history the same to 0.1 % (docs/reversed.md, "Graded grids").
     final_depth_ratio : float
         The run ends when the tip reaches H/d = final_depth_ratio.
     wall_force_threshold : float
@@ -104,6 +110,7 @@ class ReversedSettings(StrictModel):
     container_diameter_m: float | None = Field(default=None, gt=0.0)
     container_length_m: float | None = Field(default=None, gt=0.0)
     cells_per_radius: int = Field(default=20, ge=2, le=400)
+    grading: float = Field(default=1.0, ge=1.0, le=1.2)
     final_depth_ratio: float = Field(default=1.5, gt=0.0, le=20.0)
     wall_force_threshold: float = Field(default=0.02, gt=0.0, lt=1.0)
     snapshot_depth_ratios: tuple[float, ...] = ()
@@ -169,10 +176,19 @@ class ReversedRun:
         lc = settings.container_length_m or 5.0 * d
         ni = max(round(rc / h), settings.cells_per_radius + 2)
         nj = max(round(lc / h), 2)
-        self.grid = rectangular_grid(0.0, ni * h, 0.0, nj * h, ni, nj)
+        if settings.grading == 1.0:
+            self.grid = rectangular_grid(0.0, ni * h, 0.0, nj * h, ni, nj)
+        else:
+            # square cells where the head and its plastic zone are (r <= d, and to one
+            # diameter below the final depth), growing cells beyond (docs/reversed.md)
+            self.grid = tensor_grid(
+                graded_nodes(ni * h, h, d, settings.grading),
+                graded_nodes(nj * h, h, (settings.final_depth_ratio + 1.0) * d,
+                             settings.grading))
         g = self.grid
-        self.container_radius_m = ni * h
-        self.container_length_m = nj * h
+        ni = g.ni
+        self.container_radius_m = float(g.node_r_m[ni])
+        self.container_length_m = float(g.node_z_m[-1])
         self.cell_size_m = h
         bc = Boundary.free(g.n_nodes)
         self.side_nodes = g.boundary_nodes("r_max")

@@ -9,6 +9,7 @@ ordinate, so that every cell starts with a positive area. The paper's grids are 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +86,55 @@ class StructuredGrid:
         raise ValueError(f"unknown side {side!r}")
 
 
+def tensor_grid(r_nodes_m: np.ndarray, z_nodes_m: np.ndarray) -> StructuredGrid:
+    """The grid of rectangular cells between the node lines ``r = r_nodes_m[i]`` and
+    ``z = z_nodes_m[j]`` (each strictly increasing, r >= 0)."""
+    r = np.asarray(r_nodes_m, dtype=np.float64)
+    z = np.asarray(z_nodes_m, dtype=np.float64)
+    if r.ndim != 1 or z.ndim != 1 or r.size < 2 or z.size < 2:
+        raise ConfigError("grid: need at least two node lines in r and in z")
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(z))):
+        raise ConfigError("grid: node coordinates must be finite")
+    if r[0] < 0.0 or np.any(np.diff(r) <= 0.0):
+        raise ConfigError("grid: r node lines must start at r >= 0 and increase strictly")
+    if np.any(np.diff(z) <= 0.0):
+        raise ConfigError("grid: z node lines must increase strictly")
+    rr, zz = np.meshgrid(r, z)
+    return StructuredGrid(ni=r.size - 1, nj=z.size - 1, node_r_m=rr.ravel().copy(),
+                          node_z_m=zz.ravel().copy())
+
+
+def graded_nodes(length_m: float, cell_m: float, uniform_m: float, ratio: float) -> np.ndarray:
+    """Node coordinates from 0 to ``length_m``: cells of ``cell_m`` up to ``uniform_m``
+    (rounded up to whole cells), then each cell ``ratio`` times the one before it, the last
+    node exactly at ``length_m`` (a last cell shorter than half its due size is merged into
+    the one before). Where a penetration problem's head and plastic zone are, the cells stay
+    the square cells R/m of the paper; beyond, a few growing cells carry the waves to the walls
+    (docs/reversed.md, "Graded grids").
+
+    ``ratio == 1`` or ``uniform_m >= length_m``: ``round(length_m / cell_m)`` equal cells,
+    the uniform grid's ``linspace``.
+    """
+    if not (math.isfinite(length_m) and math.isfinite(cell_m) and 0.0 < cell_m <= length_m):
+        raise ConfigError(f"grid: need 0 < cell size <= length, got cell {cell_m!r} m, "
+                          f"length {length_m!r} m")
+    if not (math.isfinite(ratio) and ratio >= 1.0):
+        raise ConfigError(f"grading: the growth ratio must be >= 1, got {ratio!r}")
+    n_total = max(round(length_m / cell_m), 1)
+    n_uniform = math.ceil(uniform_m / cell_m - 1e-9) if uniform_m > 0.0 else 0
+    if ratio == 1.0 or n_uniform >= n_total:
+        return np.linspace(0.0, length_m, n_total + 1)
+    nodes = list(np.linspace(0.0, n_uniform * cell_m, n_uniform + 1))
+    size = cell_m
+    while True:
+        size *= ratio
+        if nodes[-1] + size >= length_m - 0.5 * size:
+            break
+        nodes.append(nodes[-1] + size)
+    nodes.append(length_m)
+    return np.asarray(nodes)
+
+
 def rectangular_grid(r_min_m: float, r_max_m: float, z_min_m: float, z_max_m: float,
                      ni: int, nj: int) -> StructuredGrid:
     """A uniform grid of ``ni`` x ``nj`` rectangular cells over [r_min, r_max] x [z_min, z_max].
@@ -97,7 +147,5 @@ def rectangular_grid(r_min_m: float, r_max_m: float, z_min_m: float, z_max_m: fl
         raise ConfigError(f"grid: need 0 <= r_min < r_max, got r_min={r_min_m}, r_max={r_max_m}")
     if not z_max_m > z_min_m:
         raise ConfigError(f"grid: need z_min < z_max, got z_min={z_min_m}, z_max={z_max_m}")
-    r = np.linspace(r_min_m, r_max_m, ni + 1)
-    z = np.linspace(z_min_m, z_max_m, nj + 1)
-    rr, zz = np.meshgrid(r, z)
-    return StructuredGrid(ni=ni, nj=nj, node_r_m=rr.ravel().copy(), node_z_m=zz.ravel().copy())
+    return tensor_grid(np.linspace(r_min_m, r_max_m, ni + 1),
+                       np.linspace(z_min_m, z_max_m, nj + 1))
