@@ -67,3 +67,23 @@ def test_graded_reversed_run_gives_the_uniform_grids_force_with_half_the_cells()
     t1, f1, cells1 = runs[1.1]
     assert cells1 < 0.6 * cells0
     assert np.max(np.abs(np.interp(t0, t1, f1) - f0)) <= 2e-3 * np.max(f0)
+
+
+def test_graded_penetration_by_inertia_loses_the_same_velocity():
+    """A 0.15 kg hemispherical body at 250 m/s into a half-space 3 d wide (m = 4) to H/d = 1.2:
+    on a grid graded 1.1 beyond r = d and below 2.2 d it loses the same velocity as on the
+    uniform grid to 1 % of the loss (measured: 0.25 %), with 0.6 times the cells."""
+    from soilpen.scenarios.inertia import InertiaSettings, run_inertia
+
+    runs = {}
+    for grading in (1.0, 1.1):
+        runs[grading] = run_inertia(InertiaSettings(
+            head="hemisphere", diameter_m=0.02, velocity_m_s=250.0, mass_kg=0.15,
+            cells_per_radius=4, threads=1, domain_radius_ratio=3.0, domain_depth_ratio=4.2,
+            final_depth_ratio=1.2, grading=grading))
+    uniform, graded = runs[1.0], runs[1.1]
+    assert graded["domain_radius_m"] == pytest.approx(uniform["domain_radius_m"], rel=1e-12)
+    assert graded["cells"] < 0.6 * uniform["cells"]
+    loss = 250.0 - uniform["final_velocity_m_s"]
+    assert loss > 20.0
+    assert abs(graded["final_velocity_m_s"] - uniform["final_velocity_m_s"]) <= 0.01 * loss

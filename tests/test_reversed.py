@@ -182,9 +182,9 @@ def test_force_does_not_depend_on_the_last_bit_of_the_node_on_the_edge(monkeypat
     last place further out (as some m and diameters give it from linspace, e.g. m = 41, 47, 82
     for d = 20 mm), the run gives the same force history to round-off. It was 10-20 % lower:
     the corner node went to the side instead of the face."""
-    import soilpen.scenarios.reversed as rev
+    import soilpen.solver.mesh as mesh
 
-    plain = rev.rectangular_grid
+    plain = mesh.rectangular_grid
 
     def nudged(*args):
         g = plain(*args)
@@ -194,7 +194,7 @@ def test_force_does_not_depend_on_the_last_bit_of_the_node_on_the_edge(monkeypat
 
     forces = []
     for grid in (plain, nudged):
-        monkeypatch.setattr(rev, "rectangular_grid", grid)
+        monkeypatch.setattr(mesh, "rectangular_grid", grid)
         run = ReversedRun(_settings(velocity_m_s=335.0))
         history = []
         while run.depth_m < 0.1 * D:

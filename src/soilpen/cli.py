@@ -642,6 +642,7 @@ def penetrate_cmd(
     snapshots: _SnapshotsOpt = None,
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
+    grading: _GradingOpt = None,
 ) -> None:
     """Penetration by inertia: a rigid body of --mass hits a soil half-space at --velocity.
 
@@ -656,7 +657,7 @@ def penetrate_cmd(
                        friction=friction, soil=soil, yield_form=yield_form,
                        domain_radius_ratio=domain_radius, domain_depth_ratio=domain_depth,
                        final_depth_ratio=final_depth, stop_velocity_ratio=stop_velocity,
-                       threads=threads, cfl=cfl)
+                       threads=threads, cfl=cfl, grading=grading)
         if snapshots is not None:
             given["snapshot_depth_ratios"] = _parse_ratios(snapshots, "--snapshots")
         settings = _make_settings(settings_cls, given)

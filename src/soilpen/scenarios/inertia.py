@@ -64,7 +64,7 @@ from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
 from soilpen.solver.contact import RigidHeadContact
-from soilpen.solver.mesh import rectangular_grid
+from soilpen.solver.mesh import penetration_grid
 from soilpen.solver.stepper import Boundary, Numerics, Solver, set_threads
 
 __all__ = [
@@ -103,6 +103,10 @@ class InertiaSettings(StrictModel):
         approximation.
     cells_per_radius : int
         m: square cells of size R/m.
+    grading : float
+        Growth ratio of the cells away from the body's path (1 to 1.2): square cells R/m for
+        r <= d and down to one diameter below the final depth, growing beyond. 1 (default):
+        square cells everywhere, as in the paper (docs/reversed.md, "Graded grids").
     domain_radius_ratio : float
         Radius of the soil domain over d (the rigid slip side wall), > 0.6.
     domain_depth_ratio : float or None
@@ -142,6 +146,7 @@ class InertiaSettings(StrictModel):
     material: dict[str, Any] | None = None
     yield_form: Literal["preset", "none"] = "preset"
     cells_per_radius: int = Field(default=20, ge=2, le=400)
+    grading: float = Field(default=1.0, ge=1.0, le=1.2)
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
     final_depth_ratio: float = Field(default=8.0, gt=0.0, le=200.0)
@@ -215,10 +220,13 @@ class InertiaRun:
         h = 0.5 * d / settings.cells_per_radius
         ni = max(round(settings.domain_radius_ratio * d / h), settings.cells_per_radius + 2)
         nj = max(round(settings.depth_ratio_of_domain * d / h), 2)
-        self.grid = rectangular_grid(0.0, ni * h, 0.0, nj * h, ni, nj)
+        # square cells along the body's path (r <= d, to one diameter below the final depth);
+        # with grading > 1 growing cells beyond (docs/reversed.md, "Graded grids")
+        self.grid = penetration_grid(ni, nj, h, d, (settings.final_depth_ratio + 1.0) * d,
+                                     settings.grading)
         g = self.grid
-        self.domain_radius_m = ni * h
-        self.domain_depth_m = nj * h
+        self.domain_radius_m = float(g.node_r_m[g.ni])
+        self.domain_depth_m = float(g.node_z_m[-1])
         self.cell_size_m = h
         bc = Boundary.free(g.n_nodes)
         self.side_nodes = g.boundary_nodes("r_max")

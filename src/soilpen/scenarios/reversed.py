@@ -44,7 +44,7 @@ from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
 from soilpen.solver.contact import RigidHeadContact
-from soilpen.solver.mesh import graded_nodes, rectangular_grid, tensor_grid
+from soilpen.solver.mesh import penetration_grid
 from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
 
 Progress = Callable[[float, str], None]
@@ -176,15 +176,10 @@ class ReversedRun:
         lc = settings.container_length_m or 5.0 * d
         ni = max(round(rc / h), settings.cells_per_radius + 2)
         nj = max(round(lc / h), 2)
-        if settings.grading == 1.0:
-            self.grid = rectangular_grid(0.0, ni * h, 0.0, nj * h, ni, nj)
-        else:
-            # square cells where the head and its plastic zone are (r <= d, and to one
-            # diameter below the final depth), growing cells beyond (docs/reversed.md)
-            self.grid = tensor_grid(
-                graded_nodes(ni * h, h, d, settings.grading),
-                graded_nodes(nj * h, h, (settings.final_depth_ratio + 1.0) * d,
-                             settings.grading))
+        # square cells where the head and its plastic zone are (r <= d, and to one diameter
+        # below the final depth); with grading > 1 growing cells beyond (docs/reversed.md)
+        self.grid = penetration_grid(ni, nj, h, d, (settings.final_depth_ratio + 1.0) * d,
+                                     settings.grading)
         g = self.grid
         ni = g.ni
         self.container_radius_m = float(g.node_r_m[ni])
