@@ -337,6 +337,19 @@ def test_identify_dataset_writes_results_and_cache_skips_finished_runs(tmp_path)
     assert again["nodes"] == summary["nodes"]
 
 
+def test_grading_override_reaches_every_run(tmp_path):
+    """settings_overrides={"grading": g}: the quasistationary runs and the short runs of the
+    adiabat all run on the graded grid (ReversedSettings.grading)."""
+    data = make_dataset(tmp_path)
+    SPECS.clear()
+    identify_dataset(data, tmp_path / "out", cells_per_radius=4, delta=1e-2,
+                     scheduler_address="synchronous", worker=fake_worker,
+                     settings_overrides={"grading": 1.1})
+    assert SPECS
+    assert {s["grading"] for s in SPECS} == {1.1}
+    assert {s["final_depth_ratio"] for s in SPECS} >= {0.3}  # the adiabat's short runs too
+
+
 def test_identify_dataset_resumes_after_interruption(tmp_path):
     data = make_dataset(tmp_path)
     kwargs = {"cells_per_radius": 4, "delta": 1e-2, "scheduler_address": "synchronous",
@@ -430,5 +443,13 @@ def test_cli_identify_passes_options(tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     assert seen["cells_per_radius"] == 6 and seen["delta"] == 0.01
     assert seen["scheduler_address"] == "tcp://host:8786"
+    assert seen["settings_overrides"] is None
     assert "455" in result.stdout and "linear.mu" in result.stdout
     assert "warning: something to know" in result.stderr
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--grading", "1.05"])
+    assert result.exit_code == 0, result.output
+    assert seen["settings_overrides"] == {"grading": 1.05}
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--grading", "2"])
+    assert result.exit_code == 2 and "grading" in result.output

@@ -215,7 +215,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         Runs allowed per slope search.
     settings_overrides : mapping, optional
         Passed to :func:`soilpen.identify.yield_curve.reversed_settings` for every
-        quasistationary run (``container_diameter_ratio``, ``final_depth_ratio``, ``friction``).
+        quasistationary run (``container_diameter_ratio``, ``final_depth_ratio``, ``friction``,
+        ``grading``; ``grading`` also reaches the short runs of the adiabat).
     peak_depth_ratio : float
         Final H/d of the short runs that refine the adiabat.
     figures : bool
@@ -264,7 +265,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                                         density_kg_m3=material.density_kg_m3, area_m2=area)
             short = [reversed_settings(float(v), cells_per_radius=cells_per_radius,
                                        diameter_m=d, head=head, container_diameter_ratio=5.0,
-                                       final_depth_ratio=peak_depth_ratio)
+                                       final_depth_ratio=peak_depth_ratio,
+                                       grading=overrides.get("grading", 1.0))
                      for v in peaks.velocity_m_s]
             refined: AdiabatFit = refine_adiabat(
                 peaks.velocity_m_s, peaks.mean_N, material=material, base_settings=short,

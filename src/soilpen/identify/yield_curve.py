@@ -79,7 +79,8 @@ RunBatch = Callable[[list[dict[str, Any]], str], list[dict[str, Any]]]
 def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m: float = 0.02,
                       head: str = "flat", friction: float = 0.3,
                       container_diameter_ratio: float | None = None,
-                      final_depth_ratio: float | None = None) -> dict[str, Any]:
+                      final_depth_ratio: float | None = None,
+                      grading: float = 1.0) -> dict[str, Any]:
     """Settings of one reversed run at ``velocity_m_s``, sized so that a plateau can exist.
 
     DESIGN section 3 caution: in a 5 d container the waves reflected by the side wall reach
@@ -109,6 +110,9 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
         Coulomb coefficient on the head [-].
     container_diameter_ratio, final_depth_ratio : float, optional
         Override the table: container inner diameter and length in d, final depth in d.
+    grading : float
+        Growth ratio of the cells away from the head (ReversedSettings.grading; 1: the
+        paper's uniform grid).
 
     Returns
     -------
@@ -134,7 +138,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
     d = float(diameter_m)
     return {"head": head, "diameter_m": d, "velocity_m_s": v, "friction": float(friction),
             "container_diameter_m": ratio * d, "container_length_m": ratio * d,
-            "cells_per_radius": int(cells_per_radius), "final_depth_ratio": depth}
+            "cells_per_radius": int(cells_per_radius), "final_depth_ratio": depth,
+            "grading": float(grading)}
 
 
 def reversed_spec(base_settings: Mapping[str, Any], material: GrigoryanSoil,
