@@ -208,6 +208,17 @@ def test_cli_penetrate_writes_results(tmp_path):
     res = json.loads((out / "summary.json").read_text())["results"]
     assert res["stopped_reason"] == "max_depth"
     assert res["depth_ratio"] >= 0.2
+    # --grading reaches the settings (inputs.json) and the grid (fewer cells)
+    graded = tmp_path / "graded"
+    result = CliRunner().invoke(app, ["penetrate", "--head", "hemisphere", "--velocity", "250",
+                                      "--mass", "0.1", "--diameter", "0.02",
+                                      "--cells-per-radius", "2", "--final-depth", "0.2",
+                                      "--domain-radius", "4", "--grading", "1.2",
+                                      "--out", str(graded)])
+    assert result.exit_code == 0, result.output
+    assert json.loads((graded / "inputs.json").read_text())["inputs"]["settings"]["grading"] == 1.2
+    uniform_cells = (4 * 0.02 / 0.005) * ((0.2 + 3.0) * 0.02 / 0.005)
+    assert json.loads((graded / "summary.json").read_text())["results"]["cells"] < uniform_cells
 
 
 def test_body_stops(tmp_path):
