@@ -87,3 +87,23 @@ def test_graded_penetration_by_inertia_loses_the_same_velocity():
     loss = 250.0 - uniform["final_velocity_m_s"]
     assert loss > 20.0
     assert abs(graded["final_velocity_m_s"] - uniform["final_velocity_m_s"]) <= 0.01 * loss
+
+
+def test_uniform_grid_settings_dump_without_grading_so_old_digests_hold():
+    """grading came after runs were cached: at its default (1, the paper's grid) the settings
+    dump without it, so the digests of uniform-grid runs are those of before the option, and a
+    dump without it loads back to the same settings; any other value is in the dump."""
+    from soilpen.io.results import input_digest
+    from soilpen.scenarios.inertia import InertiaSettings
+
+    plain = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10)
+    assert set(plain.model_dump(mode="json")) == set(ReversedSettings.model_fields) - {"grading"}
+    assert ReversedSettings(**plain.model_dump()) == plain
+    assert input_digest({"settings": plain.model_dump(mode="json")}) != input_digest(
+        {"settings": {**plain.model_dump(mode="json"), "grading": 1.0}})
+    graded = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10, grading=1.05)
+    assert graded.model_dump()["grading"] == 1.05
+    assert ReversedSettings(**graded.model_dump()) == graded
+    body = InertiaSettings(velocity_m_s=250.0, mass_kg=0.1)
+    assert "grading" not in body.model_dump()
+    assert InertiaSettings(**body.model_dump(), grading=1.1).model_dump()["grading"] == 1.1

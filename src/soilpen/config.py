@@ -18,10 +18,10 @@ import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import pydantic
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, model_serializer
 
 from soilpen.errors import ConfigError
 
@@ -49,6 +49,21 @@ class StrictModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False,
                               validate_default=True)
+
+    #: Fields added after results were cached whose default gives the earlier behaviour: a
+    #: dump leaves them out while they hold that default, so that the input digests (run
+    #: caches, results folders) of runs that do not use them stay what they were. Loading a
+    #: dump without them gives the default back.
+    omitted_at_default: ClassVar[tuple[str, ...]] = ()
+
+    @model_serializer(mode="wrap")
+    def _omit_new_fields_at_default(self, handler: Any) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            for name in self.omitted_at_default:
+                if name in data and getattr(self, name) == type(self).model_fields[name].default:
+                    del data[name]
+        return data
 
 
 def load_toml(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -51,7 +51,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -147,6 +147,8 @@ class InertiaSettings(StrictModel):
     yield_form: Literal["preset", "none"] = "preset"
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
+    # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",)
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
     final_depth_ratio: float = Field(default=8.0, gt=0.0, le=200.0)

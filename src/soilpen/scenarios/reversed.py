@@ -25,7 +25,7 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -111,6 +111,8 @@ class ReversedSettings(StrictModel):
     container_length_m: float | None = Field(default=None, gt=0.0)
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
+    # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",)
     final_depth_ratio: float = Field(default=1.5, gt=0.0, le=20.0)
     wall_force_threshold: float = Field(default=0.02, gt=0.0, lt=1.0)
     snapshot_depth_ratios: tuple[float, ...] = ()
