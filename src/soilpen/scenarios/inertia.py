@@ -222,9 +222,7 @@ class InertiaRun:
         h = 0.5 * d / settings.cells_per_radius
         ni = max(round(settings.domain_radius_ratio * d / h), settings.cells_per_radius + 2)
         nj = max(round(settings.depth_ratio_of_domain * d / h), 2)
-        # square cells along the body's path (r <= d, to one diameter below the final depth);
-        # with grading > 1 growing cells beyond (docs/reversed.md, "Graded grids")
-        self.grid = penetration_grid(ni, nj, h, d, (settings.final_depth_ratio + 1.0) * d,
+        self.grid = penetration_grid(ni, nj, h, d, settings.final_depth_ratio * d,
                                      settings.grading)
         g = self.grid
         self.domain_radius_m = float(g.node_r_m[g.ni])

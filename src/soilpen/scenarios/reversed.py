@@ -178,9 +178,7 @@ class ReversedRun:
         lc = settings.container_length_m or 5.0 * d
         ni = max(round(rc / h), settings.cells_per_radius + 2)
         nj = max(round(lc / h), 2)
-        # square cells where the head and its plastic zone are (r <= d, and to one diameter
-        # below the final depth); with grading > 1 growing cells beyond (docs/reversed.md)
-        self.grid = penetration_grid(ni, nj, h, d, (settings.final_depth_ratio + 1.0) * d,
+        self.grid = penetration_grid(ni, nj, h, d, settings.final_depth_ratio * d,
                                      settings.grading)
         g = self.grid
         ni = g.ni
@@ -403,14 +401,16 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
                                     reflection_time_s=(reflection if math.isfinite(reflection)
                                                        else None))
     t0, t1 = plateau.plateau_time_s
-    face_p = plateau.mean_over_window(t, np.asarray(series["face_pressure_Pa"])) \
-        if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
-    face_sn = plateau.mean_over_window(t, np.asarray(series["face_normal_stress_Pa"])) \
-        if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
+    has_window = bool(np.isfinite(t0) and np.isfinite(t1) and t1 > t0)
+
+    def plateau_mean(name: str) -> float:
+        return plateau.mean_over_window(t, np.asarray(series[name])) if has_window else math.nan
+
+    face_p = plateau_mean("face_pressure_Pa")
+    face_sn = plateau_mean("face_normal_stress_Pa")
     # the part of the plateau the outermost contact node carries (docs/reversed.md, "Why the
     # flat head's force rises")
-    edge = plateau.mean_over_window(t, np.asarray(series["edge_force_N"])) \
-        if np.isfinite(t0) and np.isfinite(t1) and t1 > t0 else math.nan
+    edge = plateau_mean("edge_force_N")
     window_force = window_face_p = math.nan
     if settings.force_window_depth_ratio is not None:
         window_force, window_face_p = _window_means(

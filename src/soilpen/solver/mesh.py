@@ -135,16 +135,17 @@ def graded_nodes(length_m: float, cell_m: float, uniform_m: float, ratio: float)
     return np.asarray(nodes)
 
 
-def penetration_grid(ni: int, nj: int, cell_m: float, uniform_radius_m: float,
-                     uniform_depth_m: float, grading: float) -> StructuredGrid:
+def penetration_grid(ni: int, nj: int, cell_m: float, diameter_m: float, final_depth_m: float,
+                     grading: float) -> StructuredGrid:
     """The grid of a penetration problem: ``ni`` x ``nj`` square cells of ``cell_m`` from the
     axis and the surface (``grading == 1``, the paper's grid), or, with ``grading > 1``, square
-    cells for ``r <= uniform_radius_m`` and ``z <= uniform_depth_m`` and cells growing by
-    ``grading`` beyond, out to the same walls (:func:`graded_nodes`)."""
+    cells where the head and its plastic zone are (r <= ``diameter_m``, and down to one
+    diameter below ``final_depth_m``) and cells growing by ``grading`` beyond, out to the same
+    walls (:func:`graded_nodes`; docs/reversed.md, "Graded grids")."""
     if grading == 1.0:
         return rectangular_grid(0.0, ni * cell_m, 0.0, nj * cell_m, ni, nj)
-    return tensor_grid(graded_nodes(ni * cell_m, cell_m, uniform_radius_m, grading),
-                       graded_nodes(nj * cell_m, cell_m, uniform_depth_m, grading))
+    return tensor_grid(graded_nodes(ni * cell_m, cell_m, diameter_m, grading),
+                       graded_nodes(nj * cell_m, cell_m, final_depth_m + diameter_m, grading))
 
 
 def rectangular_grid(r_min_m: float, r_max_m: float, z_min_m: float, z_max_m: float,
