@@ -19,7 +19,7 @@ from soilpen import cli
 from soilpen.errors import ConfigError
 from soilpen.identify.adiabat import estimate_adiabat_1d, refine_adiabat
 from soilpen.identify.pipeline import identify_dataset, plot_identification
-from soilpen.identify.runner import run_many
+from soilpen.identify.runner import run_adaptive, run_many
 from soilpen.identify.synthetic import make_synthetic_dataset, write_dataset
 from soilpen.identify.yield_curve import (
     SequentialIdentification,
@@ -133,6 +133,13 @@ def sync_run(cache_dir, worker=fake_worker):
     return run
 
 
+def sync_stream(cache_dir, worker=fake_worker):
+    def run(jobs, on_result, label):
+        return run_adaptive(jobs, on_result, worker, cache_dir=cache_dir,
+                            scheduler_address="synchronous", label=label)
+    return run
+
+
 # --------------------------------------------------------------------------- slope search
 
 @pytest.mark.parametrize("target", [3.0, 50.0, 1.05])
@@ -145,6 +152,41 @@ def test_slope_search_converges_on_monotone_function(target):
     a, force = search.points[-1]
     assert abs(force - target) / target < 1e-6
     assert a == pytest.approx((target - 1.0) ** (1 / 3), rel=1e-5)
+
+
+@pytest.mark.parametrize("root", [0.4, 1.37, 3.0])
+def test_slope_search_on_a_power_law_needs_few_runs(root):
+    """The force of a reversed run is close to a power of the slope (about the fourth at 48
+    m/s, docs/identification.md): the log-log secant lands within delta in a few runs, and
+    fewer still when the second trial knows the sensitivity (as from the previous node)."""
+    f = lambda a: 4700.0 * (a / root) ** 4  # noqa: E731
+    counts = []
+    for sensitivity in (None, 3.0):
+        search = SlopeSearch(target_N=4700.0, alpha_start=1.0, delta=0.02,
+                             log_sensitivity=sensitivity)
+        while (a := search.propose()) is not None:
+            search.feed(a, f(a))
+        assert search.converged
+        assert search.points[-1][0] == pytest.approx(root, rel=0.02 / 4)
+        counts.append(len(search.points))
+    assert counts[0] <= 4
+    assert counts[1] <= 3
+    assert search.local_log_sensitivity() == pytest.approx(4.0, rel=1e-9)
+
+
+def test_slope_search_goes_to_the_end_of_the_range_when_the_force_stalls():
+    """As in the m = 20 identification of m = 10 data at 180 m/s: below alpha = 1 the force
+    rises again as the slope falls, above a target it never reaches. Two steps that bring it
+    no closer send the search to alpha = 0, which shows the target out of reach."""
+    f = lambda a: 45.0 + 5.0 * a if a >= 1.0 else 52.0 - 2.0 * a  # noqa: E731
+    search = SlopeSearch(target_N=40.0, alpha_start=1.36, delta=0.02)
+    while (a := search.propose()) is not None:
+        search.feed(a, f(a))
+    assert not search.converged
+    assert "zero slope" in search.status
+    assert [a for a, _ in search.points][-1] == 0.0
+    assert len(search.points) == 5  # 1.36, the secant's 1.05, two stalled steps, 0
+    assert search.best == search.points[1]
 
 
 def test_slope_search_reports_unreachable_targets():
@@ -180,7 +222,7 @@ def test_sequential_identification_recovers_nodes_of_stand_in(tmp_path):
     ident = SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
                                      initial_slope=1.0, delta=delta)
     SPECS.clear()
-    out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache"))["mean"]
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache"))["mean"]
     assert out.all_converged
     for node, target in zip(out.nodes, targets, strict=True):
         p = face_pressure(1720.0, node.velocity_m_s)
@@ -214,7 +256,7 @@ def test_sequential_trials_share_the_first_trials_window(tmp_path, monkeypatch):
     targets = [true_force(v) for v in velocities]
     ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
                                      sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta)
-    out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache"))["mean"]
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache"))["mean"]
     assert out.all_converged
     for node, target in zip(out.nodes, targets, strict=True):
         assert node.runs >= 2
@@ -227,7 +269,7 @@ def test_sequential_trials_share_the_first_trials_window(tmp_path, monkeypatch):
     ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
                                      sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta,
                                      fixed_window=False)
-    out = identify_yield_curves({"mean": ident}, sync_run(tmp_path / "cache2"))["mean"]
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache2"))["mean"]
     assert all(s["force_window_depth_ratio"] is None for s in SPECS)
     for node in out.nodes:
         p = face_pressure(1720.0, node.velocity_m_s)

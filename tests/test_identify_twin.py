@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import pytest
 
-from soilpen.identify.runner import run_many
+from soilpen.identify.runner import run_adaptive
 from soilpen.identify.synthetic import simulate_truth
 from soilpen.identify.yield_curve import (
     SequentialIdentification,
@@ -45,8 +45,9 @@ def test_twin_experiment_recovers_yield_nodes_on_same_grid(tmp_path):
     ident = SequentialIdentification(VELOCITIES, targets, base, truth_mat, sigma0_Pa=0.01e6,
                                      initial_slope=1.0, delta=0.005)
 
-    def run(specs, label):
-        return run_many(specs, reversed_worker, cache_dir=cache, scheduler_address="synchronous")
+    def run(jobs, on_result, label):
+        return run_adaptive(jobs, on_result, reversed_worker, cache_dir=cache,
+                            scheduler_address="synchronous", label=label)
 
     out = identify_yield_curves({"mean": ident}, run)["mean"]
     assert out.all_converged, [n.status for n in out.nodes]

@@ -23,7 +23,7 @@ import pytest
 
 from soilpen.errors import ConfigError, DataError, MeshFailureError, SimulationError
 from soilpen.identify import WORKER_ENV, RunCache, RunError, rich_run_progress, run_many
-from soilpen.identify.runner import RESULT_FILE, SPEC_FILE, _Eta
+from soilpen.identify.runner import RESULT_FILE, SPEC_FILE, _Eta, run_adaptive
 from soilpen.io.results import input_digest
 
 # --------------------------------------------------------------------------- run functions
@@ -377,3 +377,78 @@ def test_existing_cluster_by_address(tmp_path, caplog):
         assert fresh["pid"] != os.getpid()
         assert fresh["env_NUMBA_NUM_THREADS"] == "2"
         assert fresh["numba_config_threads"] == 2
+
+
+# --------------------------------------------------------------------------- run_adaptive
+
+def chains(log: Path, lengths: dict[str, int], sleep_s: dict[str, float]):
+    """Independent chains of runs: chain c's run k+1 is asked for by its run k's result."""
+    log.mkdir(exist_ok=True)
+    order: list[tuple[str, int]] = []
+
+    def spec(c: str, k: int) -> dict:
+        return {"scenario": "chain", "name": f"{c}{k}", "velocity_m_s": 10.0 * (k + 1),
+                "log_dir": str(log), "sleep_s": sleep_s[c], "chain": c}
+
+    def on_result(tag, result):
+        c, k = tag
+        assert result["force_N"] == expected_force_N(spec(c, k))
+        order.append(tag)
+        return [((c, k + 1), spec(c, k + 1))] if k + 1 < lengths[c] else []
+
+    return [((c, 0), spec(c, 0)) for c in lengths], on_result, order
+
+
+def test_adaptive_runs_follow_ups_reads_the_cache_and_merges_duplicates(tmp_path):
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    jobs, on_result, order = chains(log, {"a": 3, "b": 2}, {"a": 0.0, "b": 0.0})
+    seen = []
+    n = run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir,
+                     scheduler_address="synchronous", progress=lambda *a: seen.append(a))
+    assert n == 5
+    assert sorted(order) == [("a", 0), ("a", 1), ("a", 2), ("b", 0), ("b", 1)]
+    assert calls(log) == ["a0", "a1", "a2", "b0", "b1"]
+    assert seen[-1][:3] == (5, 0, 5)
+    # a rerun reads everything from the cache and still walks the chains
+    jobs, on_result, order = chains(log, {"a": 3, "b": 2}, {"a": 0.0, "b": 0.0})
+    assert run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=0) == 5
+    assert len(order) == 5 and len(calls(log)) == 5
+    # two jobs with one spec: one run, both tags get the result
+    spec = make_specs(log, [77])[0]
+    got = []
+    run_adaptive([("x", spec), ("y", spec)], lambda t, r: got.append((t, r["force_N"])) or [],
+                 fake_run, cache_dir=cache_dir, n_workers=0)
+    assert got == [("x", expected_force_N(spec)), ("y", expected_force_N(spec))]
+    assert calls(log).count("v77") == 1
+
+
+def test_adaptive_failure_is_a_run_error_and_keeps_finished_runs(tmp_path):
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    specs = make_specs(log, [50, 100, 200])
+    specs[1]["fail"] = True
+
+    def follow(tag, result):
+        return [(tag + 1, specs[tag + 1])] if tag + 1 < len(specs) else []
+
+    with pytest.raises(RunError, match="boom v100"):
+        run_adaptive([(0, specs[0])], follow, fail_if_flagged, cache_dir=cache_dir,
+                     n_workers=0)
+    cache = RunCache(cache_dir)
+    assert [cache.is_finished(s) for s in specs] == [True, False, False]
+    with pytest.raises(ConfigError, match="job 'bad'"):
+        run_adaptive([("bad", {"v": math.nan})], follow, fake_run, cache_dir=cache_dir,
+                     n_workers=0)
+
+
+def test_adaptive_chains_do_not_wait_for_each_other_on_a_cluster(tmp_path):
+    """On two workers a chain of short runs is done while a long run of another chain is
+    still running: each follow-up starts as soon as it is known (no lock step)."""
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    jobs, on_result, order = chains(log, {"fast": 4, "slow": 2}, {"fast": 0.05, "slow": 3.0})
+    run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=2)
+    assert order[:4] == [("fast", 0), ("fast", 1), ("fast", 2), ("fast", 3)]
+    assert order[4:] == [("slow", 0), ("slow", 1)]
+    # the same results as in process
+    jobs, on_result, again = chains(log, {"fast": 4, "slow": 2}, {"fast": 0.05, "slow": 3.0})
+    run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=0)
+    assert sorted(again) == sorted(order)

@@ -61,7 +61,8 @@ ProgressCallback = Callable[[int, int, int, str], None]
 
 
 class _Runs:
-    """Batches through run_many, one progress count across batches, a log of every run."""
+    """Runs through run_many (batches) and run_adaptive (the searches), one progress count
+    across all of them, a log of every run."""
 
     def __init__(self, worker: Callable, cache_dir: Path, scheduler_address: str | None,
                  progress: ProgressCallback | None) -> None:
@@ -72,29 +73,59 @@ class _Runs:
         self.done_before = 0
         self.log: list[dict[str, Any]] = []
 
-    def __call__(self, specs: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
-        from soilpen.identify.runner import run_many
-        from soilpen.io.results import input_digest
-
+    def _report(self, label: str) -> ProgressCallback:
         before = self.done_before
 
         def report(done: int, running: int, total: int, message: str) -> None:
             if self.progress is not None:
                 self.progress(before + done, running, before + total, f"{label}: {message}")
+        return report
+
+    def _log(self, label: str, spec: Mapping[str, Any], res: Mapping[str, Any]) -> None:
+        from soilpen.io.results import input_digest
+
+        s = spec["settings"]
+        self.log.append({"stage": label, "digest": input_digest(spec),
+                         "velocity_m_s": s["velocity_m_s"],
+                         "yield_curve": s["material"]["yield_curve"],
+                         "peak_force_N": res.get("peak_force_N"),
+                         "quasistationary_force_N": res.get("quasistationary_force_N"),
+                         "mean_face_pressure_Pa": res.get("mean_face_pressure_Pa"),
+                         "plateau_found": res.get("plateau_found")})
+
+    def __call__(self, specs: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
+        from soilpen.identify.runner import run_many
+        from soilpen.io.results import input_digest
 
         results = run_many(specs, self.worker, cache_dir=self.cache_dir,
-                           scheduler_address=self.address, progress=report, label=label)
+                           scheduler_address=self.address, progress=self._report(label),
+                           label=label)
         self.done_before += len({input_digest(s) for s in specs})
         for spec, res in zip(specs, results, strict=True):
-            s = spec["settings"]
-            self.log.append({"stage": label, "digest": input_digest(spec),
-                             "velocity_m_s": s["velocity_m_s"],
-                             "yield_curve": s["material"]["yield_curve"],
-                             "peak_force_N": res.get("peak_force_N"),
-                             "quasistationary_force_N": res.get("quasistationary_force_N"),
-                             "mean_face_pressure_Pa": res.get("mean_face_pressure_Pa"),
-                             "plateau_found": res.get("plateau_found")})
+            self._log(label, spec, res)
         return results
+
+    def stream(self, jobs: list[tuple[Any, dict[str, Any]]],
+               on_result: Callable[[Any, dict[str, Any]], list[tuple[Any, dict[str, Any]]]],
+               label: str) -> None:
+        """The adaptive runs of the slope searches (:func:`run_adaptive`), logged as they end."""
+        from soilpen.identify.runner import run_adaptive
+
+        specs: dict[Any, dict[str, Any]] = {}
+
+        def remember(new_jobs: list[tuple[Any, dict[str, Any]]]) -> list[tuple[Any, dict]]:
+            for tag, spec in new_jobs:
+                specs[tag] = spec
+            return new_jobs
+
+        def logged(tag: Any, res: dict[str, Any]) -> list[tuple[Any, dict[str, Any]]]:
+            self._log(f"{label}: {tag}", specs.pop(tag), res)
+            return remember(on_result(tag, res))
+
+        self.done_before += run_adaptive(remember(jobs), logged, self.worker,
+                                         cache_dir=self.cache_dir,
+                                         scheduler_address=self.address,
+                                         progress=self._report(label), label=label)
 
 
 @contextlib.contextmanager
@@ -290,7 +321,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
             warnings.append("no peak forces at two or more velocities: the adiabat of the soil "
                             "model was kept")
 
-        # --- sequential yield identification, mean and corridor in lock step
+        # --- sequential yield identification, mean and corridor, each at its own pace
         common = {"base_settings": base, "material": material, "sigma0_Pa": float(sigma0_Pa),
                   "initial_slope": float(initial_slope), "delta": float(delta),
                   "max_evaluations": max_evaluations}
@@ -303,7 +334,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                                                          **common)
         elif corridor:
             warnings.append("a velocity has a single shot: no confidence interval, no corridor")
-        idents = identify_yield_curves(problems, runs)
+        idents = identify_yield_curves(problems, runs.stream)
         mean = idents["mean"]
         for name, ident in idents.items():
             for node in ident.nodes:

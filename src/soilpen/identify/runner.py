@@ -25,6 +25,7 @@ stays cheap.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import logging
@@ -55,6 +56,7 @@ __all__ = [
     "RunCache",
     "RunError",
     "rich_run_progress",
+    "run_adaptive",
     "run_many",
 ]
 
@@ -428,6 +430,23 @@ def _check_cluster_env(client: Any, address: str) -> None:
             next(iter(wrong.values())))
 
 
+def _check_execution(func: Any, scheduler_address: str | None, n_workers: int | None) -> bool:
+    """Validate the execution arguments; True for the in-process loop."""
+    if not callable(func):
+        raise ConfigError(f"func: must be callable, got {type(func).__name__}")
+    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int)
+                                  or n_workers < 0):
+        raise ConfigError(f"n_workers: must be an integer >= 0, got {n_workers!r}")
+    if scheduler_address not in (None, SYNCHRONOUS):
+        if not isinstance(scheduler_address, str) or not scheduler_address.strip():
+            raise ConfigError(f"scheduler_address: must be an address string, "
+                              f"got {scheduler_address!r}")
+        if n_workers is not None:
+            raise ConfigError("n_workers: only for the local cluster; the cluster at "
+                              f"{scheduler_address} has its own workers")
+    return scheduler_address == SYNCHRONOUS or n_workers == 0
+
+
 def run_many(specs: Sequence[Mapping[str, Any]],
              func: Callable[[dict[str, Any], Path], Mapping[str, Any]], *,
              cache_dir: str | os.PathLike[str],
@@ -490,19 +509,7 @@ def run_many(specs: Sequence[Mapping[str, Any]],
         (a :class:`~soilpen.errors.SimulationError`) A run raised; the message names the
         digest, the run folder and the original error, chained as ``__cause__``.
     """
-    if not callable(func):
-        raise ConfigError(f"func: must be callable, got {type(func).__name__}")
-    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int)
-                                  or n_workers < 0):
-        raise ConfigError(f"n_workers: must be an integer >= 0, got {n_workers!r}")
-    synchronous = scheduler_address == SYNCHRONOUS or n_workers == 0
-    if scheduler_address not in (None, SYNCHRONOUS):
-        if not isinstance(scheduler_address, str) or not scheduler_address.strip():
-            raise ConfigError(f"scheduler_address: must be an address string, "
-                              f"got {scheduler_address!r}")
-        if n_workers is not None:
-            raise ConfigError("n_workers: only for the local cluster; the cluster at "
-                              f"{scheduler_address} has its own workers")
+    synchronous = _check_execution(func, scheduler_address, n_workers)
 
     cache = RunCache(cache_dir)
     plain = [_plain_spec(spec, f"specs[{i}]") for i, spec in enumerate(specs)]
@@ -544,6 +551,156 @@ def run_many(specs: Sequence[Mapping[str, Any]],
         book.report(0, f"all {len(unique)} runs from the cache")
     book.raise_failures()
     return [results[d] for d in digests]
+
+
+# --------------------------------------------------------------------------- run_adaptive
+
+#: ``on_result(tag, result) -> jobs``: the follow-up runs a finished run asks for.
+ResultHandler = Callable[[Any, dict[str, Any]], Sequence[tuple[Any, Mapping[str, Any]]]]
+
+
+def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: ResultHandler,
+                 func: Callable[[dict[str, Any], Path], Mapping[str, Any]], *,
+                 cache_dir: str | os.PathLike[str],
+                 scheduler_address: str | None = None,
+                 n_workers: int | None = None,
+                 progress: ProgressCallback | None = None,
+                 label: str = "runs") -> int:
+    """Run jobs whose follow-ups depend on their results, each started as soon as it is known.
+
+    :func:`run_many` runs a fixed batch. Here each finished run is handed to ``on_result``,
+    which returns the next runs it calls for (none, one or several); those start at once, on
+    whichever worker is free. Independent sequential searches (the mean and the two ends of a
+    confidence interval in the identification) then keep every worker busy instead of waiting
+    for the slowest search of each step. Same cache and resume rule as :func:`run_many`: a
+    finished run is read from the cache and handed over without running; two jobs with one
+    digest run once.
+
+    Parameters
+    ----------
+    jobs : sequence of (tag, spec)
+        The first runs. ``tag`` is any object naming the job for ``on_result``.
+    on_result : callable ``on_result(tag, result) -> sequence of (tag, spec)``
+        Called in this process, in the order runs finish (cached ones first), with the result
+        as stored in the cache (JSON types). An exception in it stops everything and is raised.
+    func, cache_dir, scheduler_address, n_workers, progress, label
+        As for :func:`run_many` (``progress`` counts the runs known so far as ``total``).
+
+    Returns
+    -------
+    int
+        Number of distinct runs handed over (cached ones included).
+
+    Raises
+    ------
+    ConfigError
+        A spec is not JSON-able; bad ``n_workers`` or address.
+    RunError
+        A run raised; the runs in flight are cancelled (finished ones stay cached).
+    """
+    synchronous = _check_execution(func, scheduler_address, n_workers)
+    cache = RunCache(cache_dir)
+    book = _Book(cache, 0, 0, progress, label)
+    ready: collections.deque[tuple[Any, dict[str, Any]]] = collections.deque()
+    waiting: dict[str, list[Any]] = {}  # digest of a run to start or in flight -> its tags
+    to_start: collections.deque[tuple[str, dict[str, Any]]] = collections.deque()
+
+    def add(new_jobs: Sequence[tuple[Any, Mapping[str, Any]]]) -> None:
+        for tag, spec in new_jobs:
+            plain = _plain_spec(spec, f"{label}: the spec of job {tag!r}")
+            digest = input_digest(plain)
+            if digest in waiting:
+                waiting[digest].append(tag)
+                continue
+            book.total += 1
+            cached = cache.get(plain)
+            if cached is not None:
+                book.done += 1
+                ready.append((tag, cached))
+                continue
+            waiting[digest] = [tag]
+            to_start.append((digest, plain))
+
+    def hand_over() -> None:
+        while ready:
+            tag, result = ready.popleft()
+            add(on_result(tag, result))
+
+    def release(digest: str, result: dict[str, Any]) -> None:
+        for tag in waiting.pop(digest):
+            ready.append((tag, result))
+
+    add(jobs)
+    hand_over()
+    if not to_start:
+        book.report(0, f"all {book.total} runs from the cache")
+        return book.total
+    if synchronous:
+        while to_start:
+            digest, spec = to_start.popleft()
+            run_dir = cache.prepare(spec)
+            try:
+                payload = _execute(func, spec, str(run_dir))
+            except Exception as exc:  # any failure of the run is reported as a RunError
+                book.failed(digest, exc, 0)
+                book.raise_failures()
+            release(digest, book.finished(spec, digest, payload, 1 if to_start else 0))
+            hand_over()
+        return book.total
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    def drive(client: Any) -> None:
+        slots = max(1, sum(client.nthreads().values()))
+        futures: dict[Any, tuple[str, dict[str, Any]]] = {}
+        completed = as_completed()
+
+        def submit() -> None:
+            while to_start:
+                digest, spec = to_start.popleft()
+                run_dir = cache.prepare(spec)
+                future = client.submit(_execute, func, spec, str(run_dir), pure=False,
+                                       key=f"{label}-{digest[:16]}-{os.urandom(4).hex()}")
+                futures[future] = (digest, spec)
+                completed.add(future)
+
+        submit()
+        try:
+            for future in completed:
+                digest, spec = futures.pop(future)
+                running = min(slots, len(futures))
+                if future.status != "finished":
+                    try:
+                        future.result()
+                        exc: BaseException = RuntimeError(
+                            f"future ended with status {future.status}")
+                    except Exception as err:  # the run's own exception, re-raised by dask
+                        exc = err
+                    book.failed(digest, exc, 0)
+                    book.raise_failures()
+                release(digest, book.finished(spec, digest, future.result(), running))
+                hand_over()
+                submit()
+        finally:
+            # a failure, an error in on_result or an interrupt: cancel what is still running
+            # (its folder keeps no result.json and is redone by the next call)
+            pending = [f for f in futures if not f.done()]
+            if pending:
+                client.cancel(pending)
+
+    book.report(0, f"{book.done} of {book.total} from the cache; {len(to_start)} to run")
+    if scheduler_address is None:
+        workers = 2 if n_workers is None else n_workers
+        with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           env=dict(WORKER_ENV), dashboard_address=None,
+                           silence_logs=logging.ERROR) as cluster,
+              Client(cluster) as client):
+            drive(client)
+    else:
+        with Client(scheduler_address) as client:
+            _check_cluster_env(client, scheduler_address)
+            drive(client)
+    return book.total
 
 
 # --------------------------------------------------------------------------- progress display

@@ -15,8 +15,8 @@ The slope is found by a bracketing root finder with a tolerance (:class:`SlopeSe
 search for a bracket, then the Illinois variant of regula falsi), not by a fixed number of
 trials. Every evaluation is one reversed-experiment run. The search is written as a state
 machine (``propose`` / ``feed``) so that several independent identifications -- the mean data and
-the two ends of the confidence intervals -- advance in lock step, one batch of concurrent runs
-per step (:func:`identify_yield_curves`).
+the two ends of the confidence intervals -- advance together, each starting its next run as
+soon as its last one has finished (:func:`identify_yield_curves`).
 
 Then three forms are fitted to the nodes by least squares on sigma (absolute residuals), with
 sigma0 held at the identification's starting value: the linear ``sigma0 + mu p``
@@ -55,6 +55,7 @@ from soilpen.soil.model import (
 
 __all__ = [
     "RunBatch",
+    "RunStream",
     "SequentialIdentification",
     "SlopeSearch",
     "YieldIdentification",
@@ -72,6 +73,11 @@ __all__ = [
 
 #: Run a batch of specs, return their results in order: ``run(specs, label) -> list[dict]``.
 RunBatch = Callable[[list[dict[str, Any]], str], list[dict[str, Any]]]
+#: Run jobs and their follow-ups as they become known: ``run(jobs, on_result, label)``
+#: (:func:`soilpen.identify.runner.run_adaptive`).
+RunStream = Callable[[list[tuple[Any, dict[str, Any]]],
+                      Callable[[Any, dict[str, Any]], list[tuple[Any, dict[str, Any]]]], str],
+                     Any]
 
 
 # --------------------------------------------------------------------------- forward model
@@ -209,14 +215,23 @@ class SlopeSearch:
     """Find alpha with ``|F(alpha) - F*| / F* < delta``, F increasing in alpha; a state machine.
 
     ``propose()`` returns the next slope to evaluate (None when finished) and
-    ``feed(alpha, force_N)`` records its force. Strategy: evaluate ``alpha_start``; while there
-    is no bracket, step by the secant through the last two points (clamped to a factor
-    ``max_step`` of the last slope, at least a factor ``min_step``; geometric steps while the
-    secant is unusable); once ``F - F*`` has changed sign, Illinois regula falsi inside the
-    bracket. Ends converged when the tolerance is met; not converged when the bracket shrinks
-    below ``slope_tolerance`` relative (the force does not vary enough on the grid), when
-    ``alpha`` reaches 0 with the force still too high or ``alpha_max`` with it still too low,
-    or after ``max_evaluations``. The best point (smallest misfit) is then kept.
+    ``feed(alpha, force_N)`` records its force. The search works on ``ln F`` against
+    ``ln alpha``, where the force of a reversed run is close to a power of the slope (at the
+    lowest velocities of the paper's sand about the fourth power, nearly linear higher up), so
+    a secant there lands near the root where one in F against alpha overshoots. Strategy:
+    evaluate ``alpha_start``; then, while there is no bracket, aim at the root along the
+    log-log secant through the last two points (for the second point along
+    ``log_sensitivity``, d ln F / d ln alpha, when it is known, e.g. from the previous node,
+    else a geometric step of ``min_step``), each step at most a factor ``max_step``; once
+    ``F - F*`` has changed sign, the Illinois variant of regula falsi on the same
+    coordinates. Ends converged when the tolerance is met; not converged when the bracket
+    shrinks below ``slope_tolerance`` relative (the force does not vary enough on the grid),
+    when ``alpha`` reaches 0 with the force still too high or ``alpha_max`` with it still too
+    low, or after ``max_evaluations``. Two steps in a row that bring the force no closer to the
+    target by ``delta`` (it is flat, or not monotone in the slope there) send the next trial
+    straight to the end of the range (0 or ``alpha_max``): one run then brackets the root or
+    shows it out of reach, where geometric steps would spend many. The best point (smallest
+    misfit) is then kept.
 
     Attributes
     ----------
@@ -230,6 +245,8 @@ class SlopeSearch:
         Largest slope allowed [-].
     max_evaluations : int
         Runs allowed, >= 2.
+    log_sensitivity : float or None
+        Expected d ln F / d ln alpha near the root, > 0, for the second trial; None: unknown.
     """
 
     target_N: float
@@ -240,11 +257,13 @@ class SlopeSearch:
     min_step: float = 1.3
     max_step: float = 4.0
     slope_tolerance: float = 1e-9
+    log_sensitivity: float | None = None
     points: list[tuple[float, float]] = field(default_factory=list)
     status: str = "running"
     _lo: tuple[float, float] | None = None  # (alpha, g < 0)
     _hi: tuple[float, float] | None = None  # (alpha, g > 0)
     _side: int = 0
+    _stalled: int = 0  # consecutive steps that brought the force no closer by delta
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.target_N) and self.target_N > 0.0):
@@ -255,9 +274,16 @@ class SlopeSearch:
             raise ConfigError(f"delta: must be in (0, 1), got {self.delta!r}")
         if self.max_evaluations < 2:
             raise ConfigError(f"max_evaluations: must be >= 2, got {self.max_evaluations!r}")
+        if self.log_sensitivity is not None and not (
+                math.isfinite(self.log_sensitivity) and self.log_sensitivity > 0.0):
+            self.log_sensitivity = None  # unusable: fall back to the geometric step
 
     def _g(self, force_N: float) -> float:
         return (force_N - self.target_N) / self.target_N
+
+    def _log_g(self, force_N: float) -> float:
+        """ln(F / F*): the search's ordinate (a force <= 0 counts as far below the target)."""
+        return math.log(max(force_N, 1e-12 * self.target_N) / self.target_N)
 
     @property
     def finished(self) -> bool:
@@ -274,6 +300,17 @@ class SlopeSearch:
             raise SimulationError("no slope evaluated yet")
         return min(self.points, key=lambda pt: abs(self._g(pt[1])))
 
+    def local_log_sensitivity(self) -> float | None:
+        """d ln F / d ln alpha from the two evaluated points nearest the target, when the force
+        rises with the slope between them; else None."""
+        pts = sorted((pt for pt in self.points if pt[0] > 0.0 and pt[1] > 0.0),
+                     key=lambda pt: abs(self._log_g(pt[1])))[:2]
+        if len(pts) < 2 or pts[0][0] == pts[1][0]:
+            return None
+        (a0, f0), (a1, f1) = pts
+        s = math.log(f1 / f0) / math.log(a1 / a0)
+        return s if math.isfinite(s) and s > 0.0 else None
+
     def propose(self) -> float | None:
         if self.finished:
             return None
@@ -281,23 +318,31 @@ class SlopeSearch:
             return self.alpha_start
         if self._lo is not None and self._hi is not None:
             (a, ga), (b, gb) = self._lo, self._hi
-            x = a - ga * (b - a) / (gb - ga)
+            if a > 0.0 and b > 0.0:  # regula falsi in ln alpha
+                la, lb = math.log(a), math.log(b)
+                x = math.exp(la - ga * (lb - la) / (gb - ga))
+            else:
+                x = a - ga * (b - a) / (gb - ga)
             # stay strictly inside the bracket
-            x = min(max(x, a + 1e-3 * (b - a)), b - 1e-3 * (b - a))
-            return x
+            lo, hi = min(a, b), max(a, b)
+            return min(max(x, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
         alpha, force = self.points[-1]
-        g = self._g(force)
+        g = self._log_g(force)
         up = g < 0.0
+        if self._stalled >= 2:
+            return self.alpha_max if up else 0.0
         factor = self.min_step
+        s = self.log_sensitivity if len(self.points) == 1 else None
         if len(self.points) >= 2:
             (a0, f0), (a1, f1) = self.points[-2], self.points[-1]
-            if a1 != a0 and (f1 - f0) / (a1 - a0) > 0.0:
-                x = a1 - (f1 - self.target_N) * (a1 - a0) / (f1 - f0)
-                if a1 > 0.0:
-                    ratio = x / a1 if up else (a1 / x if x > 0.0 else math.inf)
-                    factor = min(max(ratio * 1.1, self.min_step), self.max_step)
-            else:
-                factor = self.max_step  # flat or non-monotone: step boldly
+            if a0 > 0.0 and a1 > 0.0 and a0 != a1:
+                slope = (self._log_g(f1) - self._log_g(f0)) / math.log(a1 / a0)
+                s = slope if slope > 0.0 else None
+            if s is None:
+                factor = self.max_step  # flat or not monotone: step boldly
+        if s is not None and alpha > 0.0:
+            # aim at the root along the secant (or the known sensitivity)
+            factor = min(max(math.exp(abs(g) / s), 1.0 + 1e-3), self.max_step)
         if up:
             return min(alpha * factor, self.alpha_max)
         x = alpha / factor
@@ -306,6 +351,9 @@ class SlopeSearch:
     def feed(self, alpha: float, force_N: float) -> None:
         if self.finished:
             raise SimulationError("slope search fed after it finished")
+        if self.points:
+            closer = abs(self._g(self.points[-1][1])) - abs(self._g(force_N))
+            self._stalled = self._stalled + 1 if closer < self.delta else 0
         self.points.append((float(alpha), float(force_N)))
         g = self._g(force_N)
         if abs(g) < self.delta:
@@ -314,12 +362,12 @@ class SlopeSearch:
         if g < 0.0:
             if self._lo is not None and self._hi is not None and self._side == -1:
                 self._hi = (self._hi[0], 0.5 * self._hi[1])  # Illinois: halve the stale end
-            self._lo = (alpha, g)
+            self._lo = (alpha, self._log_g(force_N))
             self._side = -1
         else:
             if self._lo is not None and self._hi is not None and self._side == 1:
                 self._lo = (self._lo[0], 0.5 * self._lo[1])
-            self._hi = (alpha, g)
+            self._hi = (alpha, self._log_g(force_N))
             self._side = 1
         if self._lo is not None and self._hi is not None:
             width = abs(self._hi[0] - self._lo[0])
@@ -492,11 +540,13 @@ class SequentialIdentification:
         self._search = self._new_search(float(initial_slope))
         self._pending: tuple[float, dict[str, Any]] | None = None
 
-    def _new_search(self, alpha_start: float) -> SlopeSearch:
+    def _new_search(self, alpha_start: float,
+                    log_sensitivity: float | None = None) -> SlopeSearch:
         i = len(self.nodes)
         return SlopeSearch(target_N=self.targets_N[i], alpha_start=alpha_start,
                            delta=self.delta, alpha_max=self.alpha_max,
-                           max_evaluations=self.max_evaluations)
+                           max_evaluations=self.max_evaluations,
+                           log_sensitivity=log_sensitivity)
 
     @property
     def finished(self) -> bool:
@@ -577,8 +627,9 @@ class SequentialIdentification:
             plateau_found=plateau_found, trials=tuple(search.points)))
         self._results = {}
         if not self.finished:
-            # the next segment starts from this slope: the curve's slope changes slowly
-            self._search = self._new_search(max(alpha, 1e-3))
+            # the next segment starts from this slope (the curve's slope changes slowly), and
+            # its second trial steps by this node's d ln F / d ln alpha
+            self._search = self._new_search(max(alpha, 1e-3), search.local_log_sensitivity())
 
     def result(self) -> YieldIdentification:
         if not self.finished:
@@ -587,31 +638,40 @@ class SequentialIdentification:
 
 
 def identify_yield_curves(problems: Mapping[str, SequentialIdentification],
-                          run: RunBatch) -> dict[str, YieldIdentification]:
-    """Drive several sequential identifications together, one batch of runs per step.
+                          run: RunStream) -> dict[str, YieldIdentification]:
+    """Drive several sequential identifications together, each at its own pace.
+
+    Each identification asks for its next run as soon as its last one has finished, so with
+    three searches (mean, lower, upper) on two workers no worker waits for the slowest search
+    of a step. The searches are independent: the order in which runs finish changes when a run
+    starts, never which runs are made or what is found.
 
     Parameters
     ----------
     problems : mapping of str to SequentialIdentification
         E.g. ``{"mean": ..., "lower": ..., "upper": ...}``; independent of each other.
-    run : callable ``run(specs, label) -> list of dict``
-        Executes a batch concurrently (e.g. :func:`soilpen.identify.runner.run_many` with a
-        cache).
+    run : callable ``run(jobs, on_result, label)``
+        Runs the ``(tag, spec)`` jobs and every follow-up that ``on_result(tag, result)``
+        returns, each as soon as it is known (e.g. :func:`soilpen.identify.runner.run_adaptive`
+        with a cache).
 
     Returns
     -------
     dict of str to YieldIdentification
     """
-    step = 0
-    while True:
-        active = [(name, p) for name, p in problems.items() if not p.finished]
-        if not active:
-            break
-        step += 1
-        specs = [p.pending_spec() for _, p in active]
-        results = run(specs, f"yield step {step} ({', '.join(n for n, _ in active)})")
-        for (_, p), res in zip(active, results, strict=True):
-            p.feed(res)
+    def next_job(name: str) -> list[tuple[str, dict[str, Any]]]:
+        spec = problems[name].pending_spec()
+        return [] if spec is None else [(name, spec)]
+
+    def on_result(name: str, result: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+        problems[name].feed(result)
+        return next_job(name)
+
+    run([job for name in problems for job in next_job(name)], on_result,
+        f"yield curve ({', '.join(problems)})")
+    unfinished = [name for name, p in problems.items() if not p.finished]
+    if unfinished:  # pragma: no cover - run() returns only when no run is left to make
+        raise SimulationError(f"identifications {unfinished} stopped before their last node")
     return {name: p.result() for name, p in problems.items()}
 
 
