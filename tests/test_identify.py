@@ -189,6 +189,26 @@ def test_slope_search_goes_to_the_end_of_the_range_when_the_force_stalls():
     assert search.best == search.points[1]
 
 
+def test_slope_search_takes_a_geometric_step_where_the_force_scatters():
+    """At 100 m/s on m = 20 the force scatters by about 1 % between neighbouring slopes: a
+    step aimed along a steep prior sensitivity moved the force the wrong way by 0.2 %. The next
+    step is geometric (1.3), not a bold factor 4 into a slope that breaks the grid."""
+    target = 16400.0
+
+    def f(a):  # the aimed second trial (alpha = 1.385) came out 24 N low
+        return 15506.0 if abs(a - 1.385) < 0.005 else 15530.0 * (a / 1.355)
+
+    search = SlopeSearch(target_N=target, alpha_start=1.355, delta=0.02, log_sensitivity=2.5)
+    while (a := search.propose()) is not None:
+        search.feed(a, f(a))
+    assert search.converged
+    slopes = [a for a, _ in search.points]
+    assert slopes[1] == pytest.approx(1.385, abs=0.005)
+    assert slopes[2] == pytest.approx(slopes[1] * 1.3)
+    assert max(slopes) < 1.355 * 1.3 * 1.3
+    assert len(slopes) <= 5
+
+
 def test_slope_search_reports_unreachable_targets():
     search = SlopeSearch(target_N=0.5, alpha_start=1.0, delta=0.01)
     while (a := search.propose()) is not None:

@@ -227,11 +227,13 @@ class SlopeSearch:
     coordinates. Ends converged when the tolerance is met; not converged when the bracket
     shrinks below ``slope_tolerance`` relative (the force does not vary enough on the grid),
     when ``alpha`` reaches 0 with the force still too high or ``alpha_max`` with it still too
-    low, or after ``max_evaluations``. Two steps in a row that bring the force no closer to the
-    target by ``delta`` (it is flat, or not monotone in the slope there) send the next trial
-    straight to the end of the range (0 or ``alpha_max``): one run then brackets the root or
-    shows it out of reach, where geometric steps would spend many. The best point (smallest
-    misfit) is then kept.
+    low, or after ``max_evaluations``. Where the secant is unusable (the force flat or not
+    monotone between the last two trials) the step is geometric, ``min_step``, and
+    ``max_step`` once two steps in a row have brought the force no closer to the target by
+    ``delta``; downwards, two such steps send the next trial straight to alpha = 0, which
+    brackets the root or shows it out of reach in one run where geometric steps would spend
+    many (upwards there is no such end: a very steep yield curve breaks the grid). The best
+    point (smallest misfit) is then kept.
 
     Attributes
     ----------
@@ -329,8 +331,8 @@ class SlopeSearch:
         alpha, force = self.points[-1]
         g = self._log_g(force)
         up = g < 0.0
-        if self._stalled >= 2:
-            return self.alpha_max if up else 0.0
+        if self._stalled >= 2 and not up:
+            return 0.0
         factor = self.min_step
         s = self.log_sensitivity if len(self.points) == 1 else None
         if len(self.points) >= 2:
@@ -339,7 +341,9 @@ class SlopeSearch:
                 slope = (self._log_g(f1) - self._log_g(f0)) / math.log(a1 / a0)
                 s = slope if slope > 0.0 else None
             if s is None:
-                factor = self.max_step  # flat or not monotone: step boldly
+                # flat or not monotone (on the grid the force scatters by about 1 %): a
+                # geometric step first, boldly once two steps have brought it no closer
+                factor = self.max_step if self._stalled >= 2 else self.min_step
         if s is not None and alpha > 0.0:
             # aim at the root along the secant (or the known sensitivity)
             factor = min(max(math.exp(abs(g) / s), 1.0 + 1e-3), self.max_step)
