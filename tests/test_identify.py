@@ -390,6 +390,14 @@ def test_identify_dataset_writes_results_and_cache_skips_finished_runs(tmp_path)
     stored = json.loads((out / "summary.json").read_text())["results"]
     assert stored["runs_distinct"] == summary["runs_distinct"]
     assert len(plot_identification(out)) == 2
+    # the fitted forms' runs are read over the mean series' windows and end there
+    for node in nodes:
+        assert node["window_depth_ratio"] == list(WINDOW)
+    fitted_runs = [r for r in stored["runs"] if r["stage"] == "fitted forms"]
+    assert len(fitted_runs) == 3 * len(PIPELINE_VELOCITIES)
+    last = SPECS[-len(fitted_runs):]
+    assert all(tuple(s["force_window_depth_ratio"]) == WINDOW for s in last)
+    assert all(s["final_depth_ratio"] == WINDOW[1] for s in last)
 
     # rerun: every run comes from the cache, the same answer
     CALLS.clear()

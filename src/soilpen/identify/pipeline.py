@@ -46,6 +46,7 @@ from soilpen.identify.yield_curve import (
     reversed_settings,
     reversed_spec,
     reversed_worker,
+    run_force_N,
 )
 from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
@@ -144,6 +145,16 @@ def _scheduler(address: str | None, n_workers: int) -> Iterator[str | None]:
                       env=dict(WORKER_ENV), dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster:
         yield cluster.scheduler_address
+
+
+def _windowed(settings: Mapping[str, Any],
+              window: tuple[float, float] | None) -> dict[str, Any]:
+    """Run settings whose force is averaged over ``window`` (H/d) and that end at its end."""
+    out = dict(settings)
+    if window is not None:
+        out["force_window_depth_ratio"] = list(window)
+        out["final_depth_ratio"] = window[1]
+    return out
 
 
 def _material(soil: str | GrigoryanSoil, density_kg_m3: float) -> GrigoryanSoil:
@@ -345,14 +356,18 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                     warnings.append(f"{name} series, {node.velocity_m_s:g} m/s: the simulated "
                                     "record has no plateau; its force is the rule's estimate")
 
-        # --- fitted forms, objectives by simulation (one concurrent batch)
+        # --- fitted forms, objectives by simulation (one concurrent batch), each force read
+        # as the mean series' trials at that velocity were: over the same H/d window, the
+        # run ending at its end (no record simulated that no number is read from)
         forms = _fitted_forms(mean)
-        specs = [reversed_spec(b, material, forms[name]) for name in FORMS for b in base]
+        windowed = [_windowed(b, node.window_depth_ratio)
+                    for b, node in zip(base, mean.nodes, strict=True)]
+        specs = [reversed_spec(b, material, forms[name]) for name in FORMS for b in windowed]
         results = runs(specs, "fitted forms")
     n = len(velocities)
     fitted: dict[str, Any] = {}
     for k, name in enumerate(FORMS):
-        forces = [float(r["quasistationary_force_N"]) for r in results[k * n:(k + 1) * n]]
+        forces = [run_force_N(r) for r in results[k * n:(k + 1) * n]]
         fitted[name] = {"parameters": forms[name].model_dump(),
                         "objective": objective(forces, qs.mean_N),
                         "quasistationary_force_N": forces,

@@ -69,6 +69,7 @@ __all__ = [
     "reversed_settings",
     "reversed_spec",
     "reversed_worker",
+    "run_force_N",
 ]
 
 #: Run a batch of specs, return their results in order: ``run(specs, label) -> list[dict]``.
@@ -176,7 +177,12 @@ def reversed_spec(base_settings: Mapping[str, Any], material: GrigoryanSoil,
     return {"scenario": "reversed", "settings": settings.model_dump(mode="json")}
 
 
-def _force_of(result: Mapping[str, Any], key: str = "quasistationary_force_N") -> float:
+def run_force_N(result: Mapping[str, Any]) -> float:
+    """The force a reversed run gives the identification [N]: ``window_force_N`` when the run
+    was averaged over a given H/d window (``force_window_depth_ratio``), else its plateau
+    rule's ``quasistationary_force_N``."""
+    windowed = result.get("force_window_depth_ratio") is not None
+    key = "window_force_N" if windowed else "quasistationary_force_N"
     value = result.get(key)
     if value is None or not math.isfinite(float(value)) or float(value) <= 0.0:
         raise SimulationError(f"a reversed run returned no usable {key} ({value!r}); "
@@ -418,6 +424,9 @@ class YieldNode:
         (else the window is the plateau rule's estimate window).
     trials : list of (slope, force_N)
         Every evaluation of the search.
+    window_depth_ratio : (float, float) or None
+        The H/d window every trial at this velocity after the first was averaged over (the
+        first trial's plateau or estimate window); None when each trial had its own.
     """
 
     velocity_m_s: float
@@ -432,6 +441,7 @@ class YieldNode:
     runs: int
     plateau_found: bool
     trials: tuple[tuple[float, float], ...]
+    window_depth_ratio: tuple[float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"velocity_m_s": self.velocity_m_s, "target_force_N": self.target_force_N,
@@ -439,7 +449,9 @@ class YieldNode:
                 "slope": self.slope, "pressure_Pa": self.pressure_Pa,
                 "yield_stress_Pa": self.yield_stress_Pa, "converged": self.converged,
                 "status": self.status, "runs": self.runs, "plateau_found": self.plateau_found,
-                "trials_slope_force_N": [list(t) for t in self.trials]}
+                "trials_slope_force_N": [list(t) for t in self.trials],
+                "window_depth_ratio": (None if self.window_depth_ratio is None
+                                       else list(self.window_depth_ratio))}
 
 
 @dataclass(frozen=True)
@@ -595,8 +607,7 @@ class SequentialIdentification:
             raise SimulationError(f"{self.label}: feed() without a pending run")
         alpha, _ = self._pending
         self._pending = None
-        windowed = result.get("force_window_depth_ratio") is not None
-        force = _force_of(result, "window_force_N" if windowed else "quasistationary_force_N")
+        force = run_force_N(result)
         self._results[alpha] = dict(result)
         self._search.feed(alpha, force)
         if self._search.finished:
@@ -628,7 +639,8 @@ class SequentialIdentification:
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
             slope=alpha, pressure_Pa=p, yield_stress_Pa=s_prev + alpha * (p - p_prev),
             converged=search.converged, status=search.status, runs=len(search.points),
-            plateau_found=plateau_found, trials=tuple(search.points)))
+            plateau_found=plateau_found, trials=tuple(search.points),
+            window_depth_ratio=self._window))
         self._results = {}
         if not self.finished:
             # the next segment starts from this slope (the curve's slope changes slowly), and
