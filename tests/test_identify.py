@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import tomllib
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from typer.testing import CliRunner
 
 from soilpen import cli
 from soilpen.errors import ConfigError
+from soilpen.experiments.data import load_dataset
 from soilpen.identify.adiabat import estimate_adiabat_1d, refine_adiabat
 from soilpen.identify.pipeline import identify_dataset, plot_identification
 from soilpen.identify.runner import run_adaptive, run_many
@@ -460,6 +462,22 @@ def test_synthetic_scatter_is_seeded_and_stated(tmp_path):
     assert ds.metadata.synthetic is True
     assert ds.metadata.generating_model["cells_per_radius"] == 4
     assert len(ds.shots) == 200
+
+
+@pytest.mark.slow
+def test_synthetic_generator_runs_on_a_graded_grid(tmp_path):
+    """``--grading`` reaches the runs and is stated in the metadata (to be identified with
+    the same grading)."""
+    from soilpen.identify.synthetic import main
+
+    out = tmp_path / "d.csv"
+    assert main(["--out", str(out), "--cells-per-radius", "4", "--velocities", "300",
+                 "--shots", "2", "--grading", "1.1", "--scheduler", "synchronous"]) == 0
+    meta = tomllib.loads(out.with_suffix(".meta.toml").read_text(encoding="utf-8"))
+    assert "--grading 1.1" in meta["generating_model"]["command"]
+    runs = [v for k, v in meta["generating_model"].items() if k.startswith("run_")]
+    assert len(runs) == 1 and runs[0]["grading"] == 1.1
+    assert load_dataset(out).metadata.synthetic is True
 
 
 def test_bundled_demo_dataset_is_marked_synthetic():

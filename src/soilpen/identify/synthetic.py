@@ -206,6 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--cache", type=Path, default=None,
                         help="run cache (default: OUT's folder/.synthetic_cache)")
     parser.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    parser.add_argument("--grading", type=float, default=1.0,
+                        help="growth ratio of the cells away from the head, 1 to 1.2 (default "
+                             "1: square cells everywhere); identify the data with the same")
     args = parser.parse_args(argv)
     velocities = [float(x) for x in args.velocities.split(",") if x.strip()]
     cache = args.cache or args.out.parent / ".synthetic_cache"
@@ -215,11 +218,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     with rich_run_progress("synthetic data") as progress:
         truth = simulate_truth(velocities, cells_per_radius=args.cells_per_radius,
                                material=material, cache_dir=cache,
+                               settings_overrides=({"grading": args.grading}
+                                                   if args.grading != 1.0 else None),
                                scheduler_address=args.scheduler, progress=progress)
     rows = make_synthetic_dataset(truth, shots=args.shots, scatter=args.scatter, seed=args.seed)
     command = (f"python -m soilpen.identify.synthetic --out {args.out.name} --cells-per-radius "
                f"{args.cells_per_radius} --velocities {args.velocities} --shots {args.shots} "
-               f"--scatter {args.scatter:g} --seed {args.seed}")
+               f"--scatter {args.scatter:g} --seed {args.seed}"
+               + (f" --grading {args.grading:g}" if args.grading != 1.0 else ""))
     write_dataset(args.out, rows, truth=truth, material=material,
                   cells_per_radius=args.cells_per_radius, scatter=args.scatter, seed=args.seed,
                   command=command)
