@@ -176,6 +176,15 @@ def test_slope_search_on_a_power_law_needs_few_runs(root):
     assert search.local_log_sensitivity() == pytest.approx(4.0, rel=1e-9)
 
 
+def test_slope_search_survives_a_nearly_flat_secant():
+    """A secant of slope 1e-9 in ln F against ln alpha aims at a root far away: the step is
+    capped at max_step (it once overflowed exp)."""
+    search = SlopeSearch(target_N=2.0, alpha_start=1.0, delta=0.01)
+    search.feed(1.0, 1.0)
+    search.feed(search.propose(), 1.0 + 1e-9)
+    assert search.propose() == pytest.approx(1.3 * 4.0)
+
+
 def test_slope_search_goes_to_the_end_of_the_range_when_the_force_stalls():
     """As in the m = 20 identification of m = 10 data at 180 m/s: below alpha = 1 the force
     rises again as the slope falls, above a target it never reaches. Two steps that bring it

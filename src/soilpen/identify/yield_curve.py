@@ -352,7 +352,8 @@ class SlopeSearch:
                 factor = self.max_step if self._stalled >= 2 else self.min_step
         if s is not None and alpha > 0.0:
             # aim at the root along the secant (or the known sensitivity)
-            factor = min(max(math.exp(abs(g) / s), 1.0 + 1e-3), self.max_step)
+            # (in logs: a nearly flat secant must not overflow exp)
+            factor = max(math.exp(min(abs(g) / s, math.log(self.max_step))), 1.0 + 1e-3)
         if up:
             return min(alpha * factor, self.alpha_max)
         x = alpha / factor
