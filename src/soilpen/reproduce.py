@@ -27,14 +27,13 @@ velocities, very short records: for the test suite only; its numbers mean nothin
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import logging
 import math
 import shutil
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -356,22 +355,6 @@ class _Progress:
 
 # --------------------------------------------------------------------------- helpers
 
-@contextlib.contextmanager
-def _scheduler(address: str | None, n_workers: int = 2) -> Iterator[str | None]:
-    """One local cluster for the whole reproduction, or the given address."""
-    if address is not None:
-        yield address
-        return
-    from dask.distributed import LocalCluster
-
-    from soilpen.identify.runner import WORKER_ENV
-
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      env=dict(WORKER_ENV), dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
-        yield cluster.scheduler_address
-
-
 def _file_digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -642,7 +625,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, data: str | Path | No
     from soilpen.config import validate_model
     from soilpen.experiments.data import load_dataset
     from soilpen.identify.pipeline import identify_dataset
-    from soilpen.identify.runner import RunCache, run_many
+    from soilpen.identify.runner import RunCache, run_many, shared_scheduler
     from soilpen.io.results import prepare_out_dir, provenance, to_jsonable, write_summary
     from soilpen.report import write_report
     from soilpen.scenarios.convergence import fit_summary
@@ -695,7 +678,8 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, data: str | Path | No
     i_specs = [inertia_spec(s) for s in inertia_settings]
     cached_before = sum(cache.is_finished(s) for s in (*reversed_specs, *i_specs))
 
-    with _scheduler(scheduler_address) as address:
+    # one local cluster for the whole reproduction, or the address
+    with shared_scheduler(scheduler_address) as address:
         # Two calls of one batch each: run_many takes one worker function. The longest runs
         # (low velocities) come first in each, so the two workers stay busy.
         run_many(reversed_specs, reversed_worker, cache_dir=cache.root,

@@ -26,7 +26,7 @@ import contextlib
 import csv
 import io
 import math
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ import numpy as np
 
 from soilpen.errors import ConfigError, DataError
 from soilpen.identify.adiabat import AdiabatFit, estimate_adiabat_1d, refine_adiabat, with_adiabat
+from soilpen.identify.runner import shared_scheduler
 from soilpen.identify.yield_curve import (
     SequentialIdentification,
     YieldIdentification,
@@ -47,6 +48,7 @@ from soilpen.identify.yield_curve import (
     reversed_spec,
     reversed_worker,
     run_force_N,
+    windowed_settings,
 )
 from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
@@ -127,34 +129,6 @@ class _Runs:
                                          cache_dir=self.cache_dir,
                                          scheduler_address=self.address,
                                          progress=self._report(label), label=label)
-
-
-@contextlib.contextmanager
-def _scheduler(address: str | None, n_workers: int) -> Iterator[str | None]:
-    """One local cluster for the whole identification (not one per batch), or the address."""
-    if address is not None:
-        yield address
-        return
-    import logging
-
-    from dask.distributed import LocalCluster
-
-    from soilpen.identify.runner import WORKER_ENV
-
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      env=dict(WORKER_ENV), dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
-        yield cluster.scheduler_address
-
-
-def _windowed(settings: Mapping[str, Any],
-              window: tuple[float, float] | None) -> dict[str, Any]:
-    """Run settings whose force is averaged over ``window`` (H/d) and that end at its end."""
-    out = dict(settings)
-    if window is not None:
-        out["force_window_depth_ratio"] = list(window)
-        out["final_depth_ratio"] = window[1]
-    return out
 
 
 def _material(soil: str | GrigoryanSoil, density_kg_m3: float) -> GrigoryanSoil:
@@ -294,7 +268,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     initial_yield = LinearYield(sigma0_Pa=float(sigma0_Pa), mu=float(initial_slope))
     warnings: list[str] = list(ds.warnings)
 
-    with _scheduler(scheduler_address, n_workers) as address:
+    # one local cluster for the whole identification (not one per batch), or the address
+    with shared_scheduler(scheduler_address, n_workers) as address:
         runs = _Runs(worker or reversed_worker, cache, address, progress)
 
         # --- shock adiabat from the peak forces
@@ -360,7 +335,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         # as the mean series' trials at that velocity were: over the same H/d window, the
         # run ending at its end (no record simulated that no number is read from)
         forms = _fitted_forms(mean)
-        windowed = [_windowed(b, node.window_depth_ratio)
+        windowed = [windowed_settings(b, node.window_depth_ratio)
                     for b, node in zip(base, mean.nodes, strict=True)]
         specs = [reversed_spec(b, material, forms[name]) for name in FORMS for b in windowed]
         results = runs(specs, "fitted forms")

@@ -58,6 +58,7 @@ __all__ = [
     "rich_run_progress",
     "run_adaptive",
     "run_many",
+    "shared_scheduler",
 ]
 
 logger = logging.getLogger(__name__)
@@ -365,6 +366,61 @@ def _run_in_process(todo: dict[str, dict[str, Any]], func: Callable, cache: RunC
     return results
 
 
+@contextlib.contextmanager
+def _local_cluster(n_workers: int) -> Iterator[Any]:
+    """A LocalCluster of ``n_workers`` processes, one task thread and :data:`WORKER_ENV` each."""
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                      env=dict(WORKER_ENV), dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        yield cluster
+
+
+@contextlib.contextmanager
+def shared_scheduler(address: str | None, n_workers: int = 2) -> Iterator[str | None]:
+    """The scheduler address for many :func:`run_many` / :func:`run_adaptive` calls: ``address``
+    as given (a cluster's, or ``"synchronous"``), or, for None, one local cluster of
+    ``n_workers`` started for the whole ``with`` block instead of one per call."""
+    if address is not None:
+        yield address
+        return
+    with _local_cluster(n_workers) as cluster:
+        yield cluster.scheduler_address
+
+
+@contextlib.contextmanager
+def _client(scheduler_address: str | None, n_workers: int) -> Iterator[Any]:
+    """A Dask client of a local cluster started for one call (address None) or of the
+    cluster at ``scheduler_address`` (whose workers' environment is checked)."""
+    from dask.distributed import Client
+
+    if scheduler_address is None:
+        with _local_cluster(n_workers) as cluster, Client(cluster) as client:
+            yield client
+    else:
+        with Client(scheduler_address) as client:
+            _check_cluster_env(client, scheduler_address)
+            yield client
+
+
+def _submit(client: Any, func: Callable, spec: dict[str, Any], run_dir: Path, label: str,
+            digest: str) -> Any:
+    # pure=False: a run may depend on files and must never be merged with another task by
+    # dask; the digest in the key shows which run is which on the dashboard.
+    return client.submit(_execute, func, spec, str(run_dir), pure=False,
+                         key=f"{label}-{digest[:16]}-{os.urandom(4).hex()}")
+
+
+def _future_error(future: Any) -> BaseException:
+    """The exception of a future that did not finish (the run's own, re-raised by dask)."""
+    try:
+        future.result()
+    except Exception as err:
+        return err
+    return RuntimeError(f"future ended with status {future.status}")
+
+
 def _collect(client: Any, todo: dict[str, dict[str, Any]], func: Callable, cache: RunCache,
              book: _Book, keep_going: bool) -> dict[str, dict[str, Any]]:
     """Submit every run to ``client`` and store each result as soon as it is done."""
@@ -373,12 +429,7 @@ def _collect(client: Any, todo: dict[str, dict[str, Any]], func: Callable, cache
     slots = max(1, sum(client.nthreads().values()))
     futures = {}
     for digest, spec in todo.items():
-        run_dir = cache.prepare(spec)
-        # pure=False: a run may depend on files and must never be merged with another task
-        # by dask; the digest in the key shows which run is which on the dashboard.
-        future = client.submit(_execute, func, spec, str(run_dir), pure=False,
-                               key=f"{book.label}-{digest[:16]}-{os.urandom(4).hex()}")
-        futures[future] = digest
+        futures[_submit(client, func, spec, cache.prepare(spec), book.label, digest)] = digest
     remaining = len(futures)
     book.report(min(slots, remaining), f"{remaining} runs submitted to {slots} worker threads")
     results: dict[str, dict[str, Any]] = {}
@@ -391,12 +442,7 @@ def _collect(client: Any, todo: dict[str, dict[str, Any]], func: Callable, cache
             if future.status == "finished":
                 results[digest] = book.finished(todo[digest], digest, future.result(), running)
                 continue
-            try:
-                future.result()
-                exc: BaseException = RuntimeError(f"future ended with status {future.status}")
-            except Exception as err:  # the run's own exception, re-raised by dask
-                exc = err
-            book.failed(digest, exc, running)
+            book.failed(digest, _future_error(future), running)
             if not keep_going:
                 break
     finally:
@@ -534,19 +580,9 @@ def run_many(specs: Sequence[Mapping[str, Any]],
         else:
             book.report(0, f"{len(results)} of {len(unique)} from the cache; "
                            f"{len(todo)} to run")
-            from dask.distributed import Client, LocalCluster
-
-            if scheduler_address is None:
-                workers = min(2, len(todo)) if n_workers is None else n_workers
-                with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   env=dict(WORKER_ENV), dashboard_address=None,
-                                   silence_logs=logging.ERROR) as cluster,
-                      Client(cluster) as client):
-                    results.update(_collect(client, todo, func, cache, book, keep_going))
-            else:
-                with Client(scheduler_address) as client:
-                    _check_cluster_env(client, scheduler_address)
-                    results.update(_collect(client, todo, func, cache, book, keep_going))
+            workers = min(2, len(todo)) if n_workers is None else n_workers
+            with _client(scheduler_address, workers) as client:
+                results.update(_collect(client, todo, func, cache, book, keep_going))
     else:
         book.report(0, f"all {len(unique)} runs from the cache")
     book.raise_failures()
@@ -648,7 +684,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
             hand_over()
         return book.total
 
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
     def drive(client: Any) -> None:
         slots = max(1, sum(client.nthreads().values()))
@@ -658,9 +694,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         def submit() -> None:
             while to_start:
                 digest, spec = to_start.popleft()
-                run_dir = cache.prepare(spec)
-                future = client.submit(_execute, func, spec, str(run_dir), pure=False,
-                                       key=f"{label}-{digest[:16]}-{os.urandom(4).hex()}")
+                future = _submit(client, func, spec, cache.prepare(spec), label, digest)
                 futures[future] = (digest, spec)
                 completed.add(future)
 
@@ -670,13 +704,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
                 digest, spec = futures.pop(future)
                 running = min(slots, len(futures))
                 if future.status != "finished":
-                    try:
-                        future.result()
-                        exc: BaseException = RuntimeError(
-                            f"future ended with status {future.status}")
-                    except Exception as err:  # the run's own exception, re-raised by dask
-                        exc = err
-                    book.failed(digest, exc, 0)
+                    book.failed(digest, _future_error(future), 0)
                     book.raise_failures()
                 release(digest, book.finished(spec, digest, future.result(), running))
                 hand_over()
@@ -689,17 +717,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
                 client.cancel(pending)
 
     book.report(0, f"{book.done} of {book.total} from the cache; {len(to_start)} to run")
-    if scheduler_address is None:
-        workers = 2 if n_workers is None else n_workers
-        with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           env=dict(WORKER_ENV), dashboard_address=None,
-                           silence_logs=logging.ERROR) as cluster,
-              Client(cluster) as client):
-            drive(client)
-    else:
-        with Client(scheduler_address) as client:
-            _check_cluster_env(client, scheduler_address)
-            drive(client)
+    with _client(scheduler_address, 2 if n_workers is None else n_workers) as client:
+        drive(client)
     return book.total
 
 

@@ -70,6 +70,7 @@ __all__ = [
     "reversed_spec",
     "reversed_worker",
     "run_force_N",
+    "windowed_settings",
 ]
 
 #: Run a batch of specs, return their results in order: ``run(specs, label) -> list[dict]``.
@@ -175,6 +176,17 @@ def reversed_spec(base_settings: Mapping[str, Any], material: GrigoryanSoil,
     data = {**dict(base_settings), "material": mat.model_dump(mode="json")}
     settings = validate_model(ReversedSettings, data, source="reversed run")
     return {"scenario": "reversed", "settings": settings.model_dump(mode="json")}
+
+
+def windowed_settings(settings: Mapping[str, Any],
+                      window: tuple[float, float] | None) -> dict[str, Any]:
+    """Run settings whose force is averaged over the H/d ``window`` and that end at its end
+    (no record simulated that no number is read from); a copy as given for None."""
+    out = dict(settings)
+    if window is not None:
+        out["force_window_depth_ratio"] = list(window)
+        out["final_depth_ratio"] = window[1]
+    return out
 
 
 def run_force_N(result: Mapping[str, Any]) -> float:
@@ -592,12 +604,8 @@ class SequentialIdentification:
             if alpha is None:  # pragma: no cover - a finished search is closed in feed()
                 raise SimulationError("slope search finished without a node")
             i = len(self.nodes)
-            settings = dict(self.base_settings[i])
-            window = self._window
-            if window is not None:
-                # later trials: the first trial's window, and no record beyond it
-                settings["force_window_depth_ratio"] = list(window)
-                settings["final_depth_ratio"] = window[1]
+            # later trials: the first trial's window, and no record beyond it
+            settings = windowed_settings(self.base_settings[i], self._window)
             spec = reversed_spec(settings, self.material, self.trial_curve(alpha))
             self._pending = (alpha, spec)
         return self._pending[1]
