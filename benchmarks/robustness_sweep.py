@@ -4,7 +4,9 @@ Run: python benchmarks/robustness_sweep.py --m 10 [--m 20 ...] [--depth 1.5]
 Each run goes to H/d = --depth; the sweep records whether it completed, the depth reached, the
 cycles and the wall time, and writes benchmarks/results/robustness_m{m}.json, or
 robustness_m{m}_{heads}.json when --heads is not both (so that two sweeps can run side by side,
-one per core, with --threads 1).
+one per core, with --threads 1). ``--grading G`` runs on the graded grid (square cells R/m
+where the head works, docs/reversed.md "Graded grids"; the file name gets ``_graded``) and
+``--min-dt-ratio`` sets the time-step floor of a run (default: the scenario's, 0.01).
 """
 
 from __future__ import annotations
@@ -17,24 +19,30 @@ import time
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 
-def one(head: str, velocity: float, m: int, depth: float, threads: int | None = None) -> dict:
+def one(head: str, velocity: float, m: int, depth: float, threads: int | None = None,
+        grading: float = 1.0, min_dt_ratio: float | None = None) -> dict:
     from soilpen.errors import MeshFailureError
     from soilpen.scenarios.reversed import ReversedSettings, run_reversed
 
     t0 = time.perf_counter()
+    extra = {} if min_dt_ratio is None else {"min_dt_ratio": min_dt_ratio}
     settings = ReversedSettings(head=head, velocity_m_s=velocity, cells_per_radius=m,
-                                final_depth_ratio=depth, threads=threads)
+                                final_depth_ratio=depth, threads=threads, grading=grading,
+                                **extra)
     try:
         r = run_reversed(settings)
         ok, why, reached = True, "", r["max_depth_ratio_reached"]
         qs, peak = r["quasistationary_force_normalized"], r["peak_force_normalized"]
         plateau = r["plateau_found"]
         cycles = r["cycles"]
+        cells = r["cells"]
     except MeshFailureError as exc:
         ok, why, reached, qs, peak, cycles = False, str(exc), float("nan"), None, None, exc.cycle
+        cells = None
         plateau = None
-    return {"head": head, "velocity_m_s": velocity, "cells_per_radius": m, "completed": ok,
-            "failure": why, "max_depth_ratio_reached": reached, "cycles": cycles,
+    return {"head": head, "velocity_m_s": velocity, "cells_per_radius": m,
+            "grading": grading, "min_dt_ratio": settings.min_dt_ratio, "completed": ok,
+            "failure": why, "max_depth_ratio_reached": reached, "cycles": cycles, "cells": cells,
             "quasistationary_force_normalized": qs, "peak_force_normalized": peak,
             "plateau_found": plateau,
             "wall_time_s": time.perf_counter() - t0}
@@ -50,15 +58,20 @@ def main() -> None:
     parser.add_argument("--velocities", default="50,100,200,335,450")
     parser.add_argument("--heads", default="flat,hemisphere")
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--grading", type=float, default=1.0)
+    parser.add_argument("--min-dt-ratio", type=float, default=None)
     args = parser.parse_args()
     for m in args.m or [10]:
         rows = []
         for head in args.heads.split(","):
             for v in (float(x) for x in args.velocities.split(",")):
-                row = one(head, v, m, args.depth, args.threads)
+                row = one(head, v, m, args.depth, args.threads, args.grading,
+                          args.min_dt_ratio)
                 print(json.dumps(to_jsonable(row)), flush=True)
                 rows.append(row)
         suffix = "" if args.heads == "flat,hemisphere" else "_" + args.heads.replace(",", "_")
+        if args.grading != 1.0:
+            suffix += "_graded"
         write_report(f"robustness_m{m}{suffix}.json", {"runs": rows})
 
 

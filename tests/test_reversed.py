@@ -277,6 +277,40 @@ def test_fixed_force_window_gives_the_mean_over_it(tmp_path):
     assert again["window_force_N"] == pytest.approx(res["quasistationary_force_N"], rel=1e-6)
 
 
+def test_fixed_force_window_of_a_run_that_broke_inside_it():
+    """A record that stops inside the fixed window (a trial whose grid broke late: the full
+    reproduction's identification met one at 335 m/s, window H/d 1.16-2.0, stopped at 1.77)
+    is averaged over the part it covers when that is at least half the window; a shorter one
+    gives NaN (the identification then reports the run instead of reading a number)."""
+    from soilpen.scenarios.reversed import WINDOW_MIN_COVERED, _window_means
+
+    v = 300.0
+    t = np.linspace(0.0, 2.0 * D / v, 401)
+    h = v * t / D
+    force = 1e3 * (1.0 + h)  # rises with depth: a truncated window gives a lower mean
+    face = 2e6 * (1.0 + h)
+
+    def means(window, reached):
+        keep = h <= reached + 1e-12
+        return _window_means(t[keep], h[keep], window, force[keep], face[keep])
+
+    f, p, span = means((1.0, 2.0), 2.0)
+    assert f == pytest.approx(1e3 * 2.5, rel=1e-9)
+    assert p == pytest.approx(2e6 * 2.5, rel=1e-9)
+    assert span == (1.0, 2.0)
+    # stopped at H/d 1.75 (75 % of the window): the mean over H/d 1.0-1.75
+    f, p, span = means((1.0, 2.0), 1.75)
+    assert f == pytest.approx(1e3 * (1.0 + 1.375), rel=1e-9)
+    assert p == pytest.approx(2e6 * (1.0 + 1.375), rel=1e-9)
+    assert span == pytest.approx((1.0, 1.75))
+    # less than WINDOW_MIN_COVERED of the window, or not reached at all: no number
+    reached = 1.0 + 0.9 * WINDOW_MIN_COVERED
+    f, p, span = means((1.0, 2.0), reached)
+    assert np.isnan(f) and np.isnan(p) and span is None
+    f, p, span = means((1.0, 2.0), 0.8)
+    assert np.isnan(f) and span is None
+
+
 @pytest.mark.parametrize("window, message", [
     ((0.2, 0.1), "0 <= start < end"),
     ((-0.1, 0.2), "0 <= start < end"),

@@ -95,7 +95,8 @@ class ReversedSettings(StrictModel):
         rule's numbers. The identification fixes it for all trial runs at one velocity, so that
         its force is a continuous function of the trial yield curve (the plateau rule's window
         can jump between neighbouring trials: docs/identification.md). The end must not lie
-        beyond ``final_depth_ratio``.
+        beyond ``final_depth_ratio``. A run that broke inside the window is averaged over the
+        part it covers if that is at least half of it (``window_covered_depth_ratio``).
     """
 
     head: Literal["flat", "hemisphere", "cone", "ogive"] = "flat"
@@ -412,8 +413,9 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
     # flat head's force rises")
     edge = plateau_mean("edge_force_N")
     window_force = window_face_p = math.nan
+    window_span = None
     if settings.force_window_depth_ratio is not None:
-        window_force, window_face_p = _window_means(
+        window_force, window_face_p, window_span = _window_means(
             t, depth / d, settings.force_window_depth_ratio, force,
             np.asarray(series["face_pressure_Pa"]))
     e = s.energies()
@@ -451,6 +453,8 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
                                      else list(settings.force_window_depth_ratio)),
         "window_force_N": window_force,
         "window_face_pressure_Pa": window_face_p,
+        # the part of the window the means cover: all of it, or less for a run that broke late
+        "window_covered_depth_ratio": None if window_span is None else list(window_span),
         "max_depth_ratio_reached": float(depth[-1] / d) if depth.size else 0.0,
         "completed": failure is None,
         "failure": None if failure is None else str(failure),
@@ -469,18 +473,33 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
     }
 
 
+#: the least part of a fixed force window a record that stopped early must cover for its mean
+#: over the covered part to stand (the plateau rule's half-depth rule for a run that broke late,
+#: :func:`soilpen.scenarios.reversed_worker.usable_after_failure`, applied to the window)
+WINDOW_MIN_COVERED = 0.5
+
+
 def _window_means(time_s: np.ndarray, depth_ratio: np.ndarray, window: tuple[float, float],
-                  force_N: np.ndarray, face_pressure_Pa: np.ndarray) -> tuple[float, float]:
+                  force_N: np.ndarray, face_pressure_Pa: np.ndarray
+                  ) -> tuple[float, float, tuple[float, float] | None]:
     """Time-weighted means of the force [N] and the face pressure [Pa] over the fixed H/d
-    ``window`` (``force_window_depth_ratio``); NaN when the record does not cover it (a run
-    that stopped early). The head moves at constant speed, so the window's ends in time are
-    interpolated linearly from the depth record."""
+    ``window`` (``force_window_depth_ratio``), and the H/d span they were taken over.
+
+    A record that stopped inside the window (a run whose grid broke late) is averaged over the
+    part it covers when that is at least :data:`WINDOW_MIN_COVERED` of the window; otherwise,
+    or when the record does not reach the window, the means are NaN and the span None. The head
+    moves at constant speed, so the window's ends in time are interpolated linearly from the
+    depth record."""
     h0, h1 = window
-    if depth_ratio.size < 2 or depth_ratio[-1] < h1 * (1.0 - 1e-9):
-        return math.nan, math.nan
+    if depth_ratio.size < 2:
+        return math.nan, math.nan, None
+    reached = float(depth_ratio[-1])
+    end = min(h1, reached)
+    if reached < h1 * (1.0 - 1e-9) and end - h0 < WINDOW_MIN_COVERED * (h1 - h0):
+        return math.nan, math.nan, None
     t0 = float(np.interp(h0, depth_ratio, time_s))
-    t1 = float(np.interp(min(h1, float(depth_ratio[-1])), depth_ratio, time_s))
+    t1 = float(np.interp(end, depth_ratio, time_s))
     if not t1 > t0:
-        return math.nan, math.nan
+        return math.nan, math.nan, None
     return (mean_over_window(time_s, force_N, t0, t1),
-            mean_over_window(time_s, face_pressure_Pa, t0, t1))
+            mean_over_window(time_s, face_pressure_Pa, t0, t1), (h0, end))
