@@ -289,9 +289,21 @@ class Head:
         flat_r = np.ascontiguousarray(r, dtype=float).ravel()
         flat_z = np.ascontiguousarray(z, dtype=float).ravel()
         out = [np.empty(flat_r.size) for _ in range(5)]
-        _closest_on_profile(flat_r, flat_z, self._profile_table, self.radius_m, *out)
+        self.closest_point_into(flat_r, flat_z, *out)
         signed, qr, qz, nr, nz = (a.reshape(shape) for a in out)
         return SurfaceQuery(signed, qr, qz, nr, nz)
+
+    def closest_point_into(self, r: np.ndarray, z: np.ndarray, distance_m: np.ndarray,
+                           point_r: np.ndarray, point_z: np.ndarray, normal_r: np.ndarray,
+                           normal_z: np.ndarray) -> None:
+        """:meth:`closest_point` of 1-D float arrays ``r``, ``z`` (head frame, r >= 0, finite:
+        not checked) into the given arrays of the same length.
+
+        The contact asks this of the soil's surface nodes every cycle; the checks, broadcasts
+        and allocations of :meth:`closest_point` cost more than the query itself there
+        (about 0.15 ms of a cycle, a tenth of a 1 000-cell cycle)."""
+        _closest_on_profile(r, z, self._profile_table, self.radius_m, distance_m, point_r,
+                            point_z, normal_r, normal_z)
 
     def signed_distance(self, r, z) -> np.ndarray:
         """Distance (m) from points ``(r, z)`` to the head's surface, negative inside."""

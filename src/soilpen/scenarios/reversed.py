@@ -27,6 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
+import numba
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
@@ -204,7 +205,6 @@ class ReversedRun:
                              numerics=Numerics(cfl=settings.cfl,
                                                second_order=settings.second_order),
                              contacts=[self.contact])
-        self.top_cells = np.arange(ni)  # row j = 0 of cells, under the surface
 
     @property
     def depth_m(self) -> float:
@@ -213,31 +213,10 @@ class ReversedRun:
     def face_pressure(self) -> tuple[float, float]:
         """(mean soil pressure [Pa], mean normal contact stress [Pa]) over the part of the
         surface in contact with the head: top-row cells with both surface nodes in contact,
-        weighted by the projected area of their top edge."""
-        s = self.solver
+        weighted by the projected area of their top edge (:func:`_face_means`)."""
         c = self.contact
-        active = c.active.astype(bool)
-        if not np.any(active):
-            return 0.0, 0.0
-        nodes = c.candidates
-        r = s.nodes.r[nodes]
-        # top-row cell i has surface nodes i and i+1; candidates are top nodes 0 .. ni-1
-        both = active[:-1] & active[1:]
-        if not np.any(both):
-            return 0.0, 0.0
-        ring = np.pi * np.abs(r[1:] ** 2 - r[:-1] ** 2)
-        weights = ring[both]
-        cells = self.top_cells[: both.size][both]
-        area = float(np.sum(weights))
-        if area <= 0.0:
-            return 0.0, 0.0
-        p_mean = float(np.sum(s.cells.p[cells] * weights) / area)
-        # normal contact force over the projected contact area
-        sel = active.copy()
-        normal = 2.0 * np.pi * float(np.sum(c.normal_force[sel] * c._n_z[sel]))
-        r_act = r[active]
-        contact_area = np.pi * float(np.max(r_act)) ** 2 if r_act.size else 0.0
-        return p_mean, (normal / contact_area if contact_area > 0.0 else 0.0)
+        return _face_means(c.active, self.solver.nodes.r, c.candidates, self.solver.cells.p,
+                           c.normal_force, c._n_z)
 
     def wall_forces_N(self) -> tuple[float, float]:
         """Normal forces of the soil on the side wall and on the bottom [N] (>= 0 pushing)."""
@@ -249,6 +228,38 @@ class ReversedRun:
         from soilpen.scenarios._snapshot import write_state_snapshot
 
         write_state_snapshot(path, self.solver, self.grid, self.depth_m)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _face_means(active, node_r, candidates, p, normal_force, n_z):
+    """:meth:`ReversedRun.face_pressure` in one compiled pass (it is recorded every cycle):
+    the mean pressure [Pa] of the top-row cells whose two surface nodes are in contact (top-row
+    cell k has surface nodes k and k + 1, the candidates k and k + 1), weighted by the projected
+    ring area of their top edge, and the normal contact force over the disk out to the
+    outermost node in contact [Pa]; (0, 0) without contact."""
+    n = candidates.shape[0]
+    area = 0.0
+    p_sum = 0.0
+    normal = 0.0
+    r_max = 0.0
+    any_active = False
+    for k in range(n):
+        if active[k] == 0:
+            continue
+        any_active = True
+        r_k = node_r[candidates[k]]
+        r_max = max(r_max, r_k)
+        normal += normal_force[k] * n_z[k]
+        if k + 1 < n and active[k + 1] != 0:
+            r_next = node_r[candidates[k + 1]]
+            ring = np.pi * abs(r_next * r_next - r_k * r_k)
+            area += ring
+            p_sum += p[k] * ring
+    if not any_active or not area > 0.0:
+        return 0.0, 0.0
+    contact_area = np.pi * r_max * r_max
+    normal *= 2.0 * np.pi
+    return p_sum / area, (normal / contact_area if contact_area > 0.0 else 0.0)
 
 
 _HISTORY = {

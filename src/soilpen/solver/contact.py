@@ -53,6 +53,18 @@ from soilpen.heads import Head
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _axial_sums(normal_force, n_z, friction_z):
+    """Axial components of the candidates' normal and friction forces, summed (per radian):
+    one compiled pass, since a body of finite mass asks for them in every stage."""
+    normal = 0.0
+    friction = 0.0
+    for k in range(normal_force.shape[0]):
+        normal += normal_force[k] * n_z[k]
+        friction += friction_z[k]
+    return normal, friction
+
+
+@numba.njit(cache=True, error_model="numpy")
 def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r, v_z, dt, mu,
                   vel_r, vel_z, force_r, force_z, active, normal_force, friction_r, friction_z):
     """Apply the rigid-head contact to the candidate ``nodes`` (after the boundary solve).
@@ -217,6 +229,8 @@ class RigidHeadContact:
         self._gap = np.zeros(n)
         self._n_r = np.zeros(n)
         self._n_z = np.zeros(n)
+        # scratch of prepare(): the candidates' (r, z) in the head's frame, closest points
+        self._query = tuple(np.zeros(n) for _ in range(4))
         if self.mass_kg is not None and not (math.isfinite(self.mass_kg) and self.mass_kg > 0.0):
             raise ConfigError(f"mass_kg: must be finite and > 0, got {self.mass_kg!r}")
         # body of finite mass: stage counter of the current cycle try, the forces of the
@@ -232,10 +246,12 @@ class RigidHeadContact:
         """Gaps and normals of the candidates at the start of the cycle (positions x^n, head
         at its position at t^n); used by both stages of the cycle."""
         c = self.candidates
-        q = self.head.closest_point(node_r[c], self.tip_z_m - node_z[c])
-        self._gap[:] = q.distance_m
-        self._n_r[:] = q.normal_r
-        self._n_z[:] = -q.normal_z  # head frame z points against soil z
+        r, z, q_r, q_z = self._query
+        np.take(node_r, c, out=r)
+        np.take(node_z, c, out=z)
+        np.subtract(self.tip_z_m, z, out=z)  # the head's frame: tip at 0, body along +z
+        self.head.closest_point_into(r, z, self._gap, q_r, q_z, self._n_r, self._n_z)
+        np.negative(self._n_z, out=self._n_z)  # head frame z points against soil z
         # a new cycle (or a retry of a rejected one) starts with the predictor
         self._stage = 0
 
@@ -318,8 +334,7 @@ class RigidHeadContact:
         """Axial force of the soil on the head [N] (positive: resisting the motion), and its
         normal and friction parts, from the last stage applied."""
         scale = 2.0 * math.pi if axisymmetric else 1.0
-        normal_z = float(np.sum(self.normal_force * self._n_z))
-        friction_z = float(np.sum(self.friction_z))
+        normal_z, friction_z = _axial_sums(self.normal_force, self._n_z, self.friction_z)
         return {"force_N": scale * (normal_z + friction_z),
                 "normal_force_N": scale * normal_z,
                 "friction_force_N": scale * friction_z}

@@ -962,6 +962,18 @@ def first_nonfinite(a, b):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def sums_at(a, b, index):
+    """(sum of a[index], sum of b[index]) in one pass, without the gathered copies (the
+    scenarios record the wall forces every cycle)."""
+    sa = 0.0
+    sb = 0.0
+    for k in range(index.shape[0]):
+        sa += a[index[k]]
+        sb += b[index[k]]
+    return sa, sb
+
+
+@numba.njit(cache=True, error_model="numpy")
 def power_and_min_dt(force_r, force_z, vel_r, vel_z, dt_cell):
     """(sum_p F_p . U_p [W per radian], smallest cell time step [s]) after a cycle."""
     power = 0.0

@@ -284,6 +284,7 @@ class Solver:
         self._respond(self.cells)
         self.boundary_work_J = 0.0
         self._dt_prev = math.inf
+        self._blocks = self.row_blocks()
 
     # -- helpers -----------------------------------------------------------------------
     def _geometry(self, r: np.ndarray, z: np.ndarray, geo: Geometry) -> None:
@@ -308,8 +309,9 @@ class Solver:
         """Force the boundary applies to the soil on ``nodes`` in the last cycle [N]
         (summed over the full circumference in r-z; per unit depth if planar)."""
         scale = 2.0 * math.pi if self.axisymmetric else 1.0
-        return (scale * float(np.sum(self.nodes.force_r[nodes])),
-                scale * float(np.sum(self.nodes.force_z[nodes])))
+        fr, fz = kern.sums_at(self.nodes.force_r, self.nodes.force_z,
+                              np.ascontiguousarray(nodes, dtype=np.int64))
+        return scale * fr, scale * fz
 
     def energies(self) -> dict[str, float]:
         """Kinetic, internal, plastic-work and boundary-work totals [J] (full circumference)."""
@@ -326,7 +328,7 @@ class Solver:
         # the impedances follow the node velocities of the previous stage (``prev``, never the
         # array ``vel`` the nodes are solved into: kernels.nodal_fluxes solves some nodes
         # before it has read all of ``prev``)
-        blocks = self.row_blocks()
+        blocks = self._blocks
         nodal_fluxes = kern.nodal_fluxes if blocks > 1 else kern.nodal_fluxes_serial
         m_rr, m_rz, m_zz, b_r, b_z = self._msys
         bc = self.boundary
@@ -349,7 +351,7 @@ class Solver:
     def _advance(self, dt, r_f, z_f, geo_f: Geometry, st_f: CellState, vel, out: CellState,
                  r_out, z_out, geo_out: Geometry) -> None:
         g = self.grid
-        blocks = self.row_blocks()
+        blocks = self._blocks
         advance_cells = kern.advance_cells if blocks > 1 else kern.advance_cells_serial
         st = self.cells
         advance_cells(g.ni, g.nj, blocks, self.axisymmetric, dt, self.material,
@@ -369,6 +371,7 @@ class Solver:
     def _try_cycle(self, dt: float) -> int:
         """One predictor-corrector cycle into the scratch buffers; the first bad cell or -1."""
         nodes = self.nodes
+        self._blocks = self.row_blocks()  # one query of the thread count per cycle
         self.prescribe(self.time_s)
         accepted = (nodes.vel_r, nodes.vel_z)
         vel0 = self._vel_pred
