@@ -180,7 +180,9 @@ def figure_resistance_velocity(inertia_runs: Sequence[PathLike],
     ax.set_ylabel(r"$F / (\rho_0 V V_k S)$, $V_k$ = 120 m/s")
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    # below the axes: inside, the legend hid the low-velocity reversed points (bottom left)
+    # or the inertia curves' entry transients (top)
+    fig.legend(loc="outside lower center", ncols=2, fontsize=7)
     ax.set_title("Resistance vs penetration velocity (paper, Fig. 8)", fontsize=9)
     if out_path is not None:
         _save_figure(fig, out_path)
