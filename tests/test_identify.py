@@ -220,6 +220,32 @@ def test_slope_search_takes_a_geometric_step_where_the_force_scatters():
     assert len(slopes) <= 5
 
 
+def test_slope_search_stops_where_the_force_jumps_across_the_target():
+    """As in the full reproduction's identification (m = 10, lower series, 100 m/s): the force
+    flipped between -6.6 % and +8.2 % of the target for slopes 0.788 to 0.798 and the search
+    halved that bracket until its 14 runs were spent. A bracket steeper than any continuous
+    force of the grid (d ln F / d ln alpha > max_log_sensitivity = 8) now ends it, the best
+    point kept; a steep but continuous force (a sixth power) still converges."""
+    target = 17000.0
+
+    def jump(a):
+        if a < 0.7975:
+            return target * (0.934 + 0.01 * (a - 0.79))
+        return target * (1.082 + 0.01 * (a - 0.80))
+
+    search = SlopeSearch(target_N=target, alpha_start=1.035, delta=0.02)
+    while (a := search.propose()) is not None:
+        search.feed(a, jump(a))
+    assert not search.converged
+    assert "jumps across the target" in search.status
+    assert len(search.points) <= 9
+    assert search.best == min(search.points, key=lambda pt: abs(pt[1] / target - 1.0))
+    steep = SlopeSearch(target_N=target, alpha_start=1.0, delta=0.02)
+    while (a := steep.propose()) is not None:
+        steep.feed(a, target * (a / 0.8) ** 6)
+    assert steep.converged
+
+
 def test_slope_search_reports_unreachable_targets():
     search = SlopeSearch(target_N=0.5, alpha_start=1.0, delta=0.01)
     while (a := search.propose()) is not None:

@@ -250,8 +250,12 @@ class SlopeSearch:
     ``max_step`` once two steps in a row have brought the force no closer to the target by
     ``delta``; downwards, two such steps send the next trial straight to alpha = 0, which
     brackets the root or shows it out of reach in one run where geometric steps would spend
-    many (upwards there is no such end: a very steep yield curve breaks the grid). The best
-    point (smallest misfit) is then kept.
+    many (upwards there is no such end: a very steep yield curve breaks the grid). A bracket
+    across which ``ln F`` changes faster than ``max_log_sensitivity`` times ``ln alpha`` ends
+    the search too: the force jumps across the target there (on the flat head's grid at the
+    edge, docs/identification.md "Honest limits"), and halving such a bracket only repeats the
+    jump (14 runs at one node of the full reproduction). The best point (smallest misfit) is
+    then kept.
 
     Attributes
     ----------
@@ -267,6 +271,10 @@ class SlopeSearch:
         Runs allowed, >= 2.
     log_sensitivity : float or None
         Expected d ln F / d ln alpha near the root, > 0, for the second trial; None: unknown.
+    max_log_sensitivity : float
+        The largest d ln F / d ln alpha taken for a continuous force (measured on the grids of
+        this project: about 4 at 48 m/s, 1.5 at 100 m/s); a bracket steeper than this is a
+        jump.
     """
 
     target_N: float
@@ -278,6 +286,7 @@ class SlopeSearch:
     max_step: float = 4.0
     slope_tolerance: float = 1e-9
     log_sensitivity: float | None = None
+    max_log_sensitivity: float = 8.0
     points: list[tuple[float, float]] = field(default_factory=list)
     status: str = "running"
     _lo: tuple[float, float] | None = None  # (alpha, g < 0)
@@ -371,6 +380,23 @@ class SlopeSearch:
         x = alpha / factor
         return 0.0 if x < 1e-3 else x
 
+    def _check_jump(self) -> None:
+        """End the search when the bracket's ends differ more in ln F than a continuous force
+        of at most ``max_log_sensitivity`` allows (their forces as measured, not the Illinois
+        weights)."""
+        (a, _), (b, _) = self._lo, self._hi
+        if not (a > 0.0 and b > 0.0):
+            return
+        forces = dict(self.points)
+        fa, fb = forces[a], forces[b]
+        if not (fa > 0.0 and fb > 0.0):
+            return
+        steepness = abs(math.log(fb / fa) / math.log(b / a))
+        if steepness > self.max_log_sensitivity:
+            self.status = (f"force jumps across the target between slopes {min(a, b):.4g} and "
+                           f"{max(a, b):.4g} (d ln F / d ln alpha = {steepness:.3g} > "
+                           f"{self.max_log_sensitivity:g})")
+
     def feed(self, alpha: float, force_N: float) -> None:
         if self.finished:
             raise SimulationError("slope search fed after it finished")
@@ -396,6 +422,8 @@ class SlopeSearch:
             width = abs(self._hi[0] - self._lo[0])
             if width <= self.slope_tolerance * max(abs(self._hi[0]), abs(self._lo[0]), 1e-12):
                 self.status = "bracket collapsed"
+            else:
+                self._check_jump()
         elif g > 0.0 and alpha <= 0.0:
             self.status = "force too high even with zero slope"
         elif g < 0.0 and alpha >= self.alpha_max:
