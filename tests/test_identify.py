@@ -239,7 +239,9 @@ def test_slope_search_stops_where_the_force_jumps_across_the_target():
     assert not search.converged
     assert "jumps across the target" in search.status
     assert len(search.points) <= 9
-    assert search.best == min(search.points, key=lambda pt: abs(pt[1] / target - 1.0))
+    # the trial kept is the one nearest the target: below it, by 6.6 %, not the +8 % above
+    assert search.best[1] < target
+    assert abs(search.best[1] / target - 1.0) == pytest.approx(0.066, abs=0.002)
     steep = SlopeSearch(target_N=target, alpha_start=1.0, delta=0.02)
     while (a := steep.propose()) is not None:
         steep.feed(a, target * (a / 0.8) ** 6)
