@@ -102,8 +102,13 @@ def test_history_and_summary_files(runs):
     assert res["depth_m"] >= 1.2 * D
     ds = read_history(folder / "history.nc")
     for key in ("depth_m", "velocity_m_s", "force_N", "normal_force_N", "friction_force_N",
-                "energy_balance_J", "body_kinetic_J", "soil_work_J"):
+                "energy_balance_J", "body_kinetic_J", "soil_work_J", "stable_time_step_s",
+                "limiting_cell_i", "limiting_cell_j"):
         assert key in ds
+    steps = ds["stable_time_step_s"].values
+    assert res["time_step_ratio_final"] == pytest.approx(steps[-1] / steps[0], rel=1e-12)
+    assert (res["limiting_cell_final"]["i"], res["limiting_cell_final"]["j"]) == (
+        ds["limiting_cell_i"].values[-1], ds["limiting_cell_j"].values[-1])
     v = ds["velocity_m_s"].values
     f = ds["force_N"].values
     t = ds["time_s"].values

@@ -446,7 +446,8 @@ _REVERSED_TABLE = (
     "peak_force_N", "peak_force_normalized", "quasistationary_force_N",
     "quasistationary_force_normalized", "plateau_found", "plateau_depth_ratio",
     "mean_face_pressure_Pa", "reflection_depth_ratio", "max_depth_ratio_reached", "completed",
-    "cells", "cycles", "wall_time_s", "ns_per_cell_cycle", "energy_error_relative",
+    "cells", "cycles", "time_step_ratio_final", "wall_time_s", "ns_per_cell_cycle",
+    "energy_error_relative",
 )
 
 
@@ -602,7 +603,7 @@ _PENETRATE_TABLE = (
     "depth_m", "depth_ratio", "final_velocity_m_s", "time_s", "stopped_reason",
     "peak_force_N", "peak_force_normalized", "depth_of_peak_m", "final_force_N",
     "reflection_time_s", "reflection_depth_ratio", "reflections_before_end",
-    "energy_balance_relative", "cells", "cycles", "wall_time_s",
+    "energy_balance_relative", "cells", "cycles", "time_step_ratio_final", "wall_time_s",
 )
 
 

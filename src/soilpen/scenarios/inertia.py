@@ -60,6 +60,11 @@ from soilpen.analysis.forces import PAPER_SOUND_SPEED_M_S, peak_force
 from soilpen.config import StrictModel
 from soilpen.errors import ConfigError, MeshFailureError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._time_step import (
+    TIME_STEP_HISTORY,
+    record_time_step,
+    time_step_summary,
+)
 from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
@@ -387,6 +392,7 @@ _HISTORY = {
     "soil_kinetic_J": ("J", "kinetic energy of the soil"),
     "soil_internal_J": ("J", "internal energy of the soil (stored and dissipated)"),
     "energy_balance_J": ("J", "body kinetic energy lost minus work done on the soil"),
+    **TIME_STEP_HISTORY,
 }
 
 
@@ -451,6 +457,7 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
         series["soil_kinetic_J"].append(e["kinetic_J"])
         series["soil_internal_J"].append(e["internal_J"])
         series["energy_balance_J"].append(ke0 - ke - e["boundary_work_J"])
+        record_time_step(series, s, run.grid)
         peak[0] = max(peak[0], force["force_N"])
         if (math.isinf(wall_hit[0]) and peak[0] > 0.0
                 and max(side, bottom) > settings.wall_force_threshold * peak[0]):
@@ -484,7 +491,7 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
             record(c.forces_N())
             if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
                 reason = "time_step_collapse"
-                cell = int(np.argmin(s.geometry.size / s.cells.c_long))
+                cell = s.time_step_limit()[1]
                 i, j = run.grid.cell_ij(cell)
                 collapse = {"dt_s": info.dt_s, "dt_floor_s": dt_floor, "cell": [i, j],
                             "centre_m": [float(s.geometry.centre_r[cell]),
@@ -614,6 +621,7 @@ def summarize(run: InertiaRun, series: dict[str, list[float]], wall_hit_time_s: 
         "domain_radius_m": run.domain_radius_m,
         "domain_depth_m": run.domain_depth_m,
         "cycles": s.cycle,
+        **time_step_summary(series, s, run.grid),
         "wall_time_s": wall_time_s,
         "ns_per_cell_cycle": wall_time_s / cycles / run.grid.n_cells * 1e9,
     }

@@ -41,6 +41,11 @@ from soilpen.analysis.forces import (
 from soilpen.config import StrictModel
 from soilpen.errors import MeshFailureError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._time_step import (
+    TIME_STEP_HISTORY,
+    record_time_step,
+    time_step_summary,
+)
 from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
@@ -276,6 +281,7 @@ _HISTORY = {
     "kinetic_J": ("J", "kinetic energy of the soil"),
     "internal_J": ("J", "internal energy of the soil (stored and dissipated)"),
     "boundary_work_J": ("J", "work done on the soil by the head and the walls"),
+    **TIME_STEP_HISTORY,
 }
 
 
@@ -329,6 +335,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
         series["kinetic_J"].append(e["kinetic_J"])
         series["internal_J"].append(e["internal_J"])
         series["boundary_work_J"].append(e["boundary_work_J"])
+        record_time_step(series, s, run.grid)
         peak[0] = max(peak[0], f["force_N"])
         if (math.isinf(wall_hit_time[0]) and peak[0] > 0.0
                 and max(side, bottom) > settings.wall_force_threshold * peak[0]):
@@ -350,7 +357,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
             run.contact.tip_z_m += v * info.dt_s
             record()
             if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
-                cell = int(np.argmin(s.geometry.size / s.cells.c_long))
+                cell = s.time_step_limit()[1]
                 i, j = run.grid.cell_ij(cell)
                 r_c, z_c = float(s.geometry.centre_r[cell]), float(s.geometry.centre_z[cell])
                 raise MeshFailureError(
@@ -475,6 +482,7 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "container_radius_m": run.container_radius_m,
         "container_length_m": run.container_length_m,
         "cycles": s.cycle,
+        **time_step_summary(series, s, run.grid),
         "wall_time_s": wall_time_s,
         "ns_per_cell_cycle": wall_time_s / cycles / run.grid.n_cells * 1e9,
         "energy_error_relative": ((e["kinetic_J"] + e["internal_J"] - work) / work

@@ -975,15 +975,18 @@ def sums_at(a, b, index):
 
 @numba.njit(cache=True, error_model="numpy")
 def power_and_min_dt(force_r, force_z, vel_r, vel_z, dt_cell):
-    """(sum_p F_p . U_p [W per radian], smallest cell time step [s]) after a cycle."""
+    """(sum_p F_p . U_p [W per radian], smallest cell time step [s], the cell that has it,
+    -1 if none is finite) after a cycle."""
     power = 0.0
     for nd in range(force_r.shape[0]):
         power += force_r[nd] * vel_r[nd] + force_z[nd] * vel_z[nd]
     dt_min = np.inf
+    cell = -1
     for c in range(dt_cell.shape[0]):
         if dt_cell[c] < dt_min:
             dt_min = dt_cell[c]
-    return power, dt_min
+            cell = c
+    return power, dt_min, cell
 
 
 @numba.njit(cache=True, error_model="numpy")

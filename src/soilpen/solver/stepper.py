@@ -284,6 +284,7 @@ class Solver:
         self._respond(self.cells)
         self.boundary_work_J = 0.0
         self._dt_prev = math.inf
+        self._dt_est_cell = -1  # the cell of the smallest stable step (time_step_limit)
         self._blocks = self.row_blocks()
 
     # -- helpers -----------------------------------------------------------------------
@@ -304,6 +305,19 @@ class Solver:
     def stable_dt(self) -> float:
         """CFL time step of the current state [s]."""
         return float(self.numerics.cfl * np.min(self.geometry.size / self.cells.c_long))
+
+    def time_step_limit(self) -> tuple[float, int]:
+        """(the smallest stable step of the cells [s], the cell that has it): after an accepted
+        cycle the bound on the next step (the CFL step on the new cell size, or the bound on
+        the relative volume change, whichever is smaller, cell by cell); before the first
+        cycle the CFL step. It says why a run slows down: which cell the time step waits for.
+        """
+        cell = self._dt_est_cell
+        if cell < 0:
+            steps = self.numerics.cfl * self.geometry.size / self.cells.c_long
+            cell = int(np.argmin(steps))
+            return float(steps[cell]), cell
+        return float(self._dt_est), int(cell)
 
     def total_force(self, nodes: np.ndarray) -> tuple[float, float]:
         """Force the boundary applies to the soil on ``nodes`` in the last cycle [N]
@@ -431,14 +445,15 @@ class Solver:
         nodes.force_r, nodes.force_z, self._force_half = (self._force_half[0],
                                                           self._force_half[1],
                                                           (nodes.force_r, nodes.force_z))
-        power, dt_min = kern.power_and_min_dt(nodes.force_r, nodes.force_z, nodes.vel_r,
-                                           nodes.vel_z, self._dt_cell)
+        power, dt_min, dt_cell = kern.power_and_min_dt(nodes.force_r, nodes.force_z,
+                                                        nodes.vel_r, nodes.vel_z, self._dt_cell)
         work = dt * power
         self.boundary_work_J += work
         self.time_s += dt
         self.cycle += 1
         self._dt_prev = dt
         self._dt_est = dt_min
+        self._dt_est_cell = dt_cell
         return StepInfo(dt_s=dt, retries=retries, boundary_work_J=work)
 
     def _next_dt(self) -> float:
