@@ -4,8 +4,8 @@ summary block shared by the reversed experiment and the penetration by inertia.
 A Lagrangian grid's step is the smallest stable step of its cells (CFL on the cell size, or
 the bound on the relative volume change). Around a head the cells that flow past the flat
 head's edge, or sit at the hemisphere's stagnation point on the axis, thin out, and the step
-falls with them: 7 to 10 times by H/d 1.5 (docs/reversed.md, "Why a run slows down"). The
-records say which cell sets the step, and when.
+falls with them: 8 to 34 times by H/d 1.5 (335 m/s, m = 10 and 20; docs/reversed.md, "Why a
+run slows down"). The records say which cell sets the step, and when.
 """
 
 from __future__ import annotations
