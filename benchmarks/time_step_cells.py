@@ -38,20 +38,19 @@ def one(head: str, velocity: float, m: int, depth: float, threads: int | None) -
         cell_i = ds["limiting_cell_i"].values.astype(int)
         cell_j = ds["limiting_cell_j"].values.astype(int)
         t = ds["time_s"].values
-    grid = ReversedRun(settings).grid  # the undeformed grid: where each cell's soil started
-    nodes_r, nodes_z = grid.node_r_m, grid.node_z_m
+    start = ReversedRun(settings)  # the undeformed grid: where each cell's soil started
+    grid, geometry = start.grid, start.solver.geometry
     rows = []
     for mark in MARKS:
         k = int(np.searchsorted(ratio, mark))
         if k >= ratio.size:
             break
         i, j = int(cell_i[k]), int(cell_j[k])
-        n0 = grid.node(i, j)
-        n2 = grid.node(i + 1, j + 1)
+        c = grid.cell(i, j)
         rows.append({"depth_ratio": float(ratio[k]), "time_step_ratio": float(steps[k] / steps[0]),
                      "cell": [i, j],
-                     "initial_centre_m": [0.5 * float(nodes_r[n0] + nodes_r[n2]),
-                                          0.5 * float(nodes_z[n0] + nodes_z[n2])]})
+                     "initial_centre_m": [float(geometry.centre_r[c]),
+                                          float(geometry.centre_z[c])]})
     return {"head": head, "velocity_m_s": velocity, "cells_per_radius": m,
             "cycles": res["cycles"],
             "cycles_at_the_first_step": float(t[-1] / steps[0]),

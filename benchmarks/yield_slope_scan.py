@@ -44,12 +44,11 @@ def one(head: str, m: int, velocity: float, slope: float, threads: int | None) -
     t0 = time.perf_counter()
     r = run_reversed(settings)
     plateau = r["quasistationary_force_N"]
-    share = r["edge_force_share"]
     return {"slope": slope, "window_force_N": r["window_force_N"],
             "quasistationary_force_N": plateau,
             "window_face_pressure_Pa": r["window_face_pressure_Pa"],
-            "edge_force_share": share,
-            "quasistationary_force_less_edge_node_N": plateau * (1.0 - share),
+            "edge_force_share": r["edge_force_share"],
+            "quasistationary_force_less_edge_node_N": plateau - r["quasistationary_edge_force_N"],
             "cycles": r["cycles"], "wall_time_s": time.perf_counter() - t0}
 
 

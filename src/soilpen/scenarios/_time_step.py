@@ -31,14 +31,14 @@ def record_time_step(series: dict[str, list[float]], solver, grid) -> None:
 
 def time_step_summary(series: dict[str, list[float]], solver, grid) -> dict[str, Any]:
     """Summary fields: the smallest and the last stable step over the first one, and the
-    cell that limits the step at the end (indices and centre [m])."""
+    cell that limits the step at the end (indices and centre [m]). ``series`` holds the
+    record of the initial state at least (both scenarios record it before the first cycle)."""
     steps = series["stable_time_step_s"]
-    dt, cell = solver.time_step_limit()
+    cell = solver.time_step_limit()[1]
     i, j = grid.cell_ij(cell)
-    first = steps[0] if steps and steps[0] > 0.0 else float("nan")
     return {
-        "time_step_ratio_min": min(steps) / first if steps else float("nan"),
-        "time_step_ratio_final": dt / first,
+        "time_step_ratio_min": min(steps) / steps[0],
+        "time_step_ratio_final": steps[-1] / steps[0],
         "limiting_cell_final": {"i": int(i), "j": int(j),
                                 "centre_r_m": float(solver.geometry.centre_r[cell]),
                                 "centre_z_m": float(solver.geometry.centre_z[cell])},

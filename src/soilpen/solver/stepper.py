@@ -284,7 +284,10 @@ class Solver:
         self._respond(self.cells)
         self.boundary_work_J = 0.0
         self._dt_prev = math.inf
-        self._dt_est_cell = -1  # the cell of the smallest stable step (time_step_limit)
+        # the smallest stable step of the cells after the last accepted cycle, and its cell
+        # (None and -1 before the first: the CFL step of the initial state is used)
+        self._dt_est: float | None = None
+        self._dt_est_cell = -1
         self._blocks = self.row_blocks()
 
     # -- helpers -----------------------------------------------------------------------
@@ -302,9 +305,15 @@ class Solver:
         self.cells.u_r[:] = u_r
         self.cells.u_z[:] = u_z
 
+    def _cfl_limit(self) -> tuple[float, int]:
+        """(CFL time step of the current state [s], the cell that sets it)."""
+        steps = self.numerics.cfl * self.geometry.size / self.cells.c_long
+        cell = int(np.argmin(steps))
+        return float(steps[cell]), cell
+
     def stable_dt(self) -> float:
         """CFL time step of the current state [s]."""
-        return float(self.numerics.cfl * np.min(self.geometry.size / self.cells.c_long))
+        return self._cfl_limit()[0]
 
     def time_step_limit(self) -> tuple[float, int]:
         """(the smallest stable step of the cells [s], the cell that has it): after an accepted
@@ -312,12 +321,9 @@ class Solver:
         the relative volume change, whichever is smaller, cell by cell); before the first
         cycle the CFL step. It says why a run slows down: which cell the time step waits for.
         """
-        cell = self._dt_est_cell
-        if cell < 0:
-            steps = self.numerics.cfl * self.geometry.size / self.cells.c_long
-            cell = int(np.argmin(steps))
-            return float(steps[cell]), cell
-        return float(self._dt_est), int(cell)
+        if self._dt_est_cell < 0:
+            return self._cfl_limit()
+        return float(self._dt_est), int(self._dt_est_cell)
 
     def total_force(self, nodes: np.ndarray) -> tuple[float, float]:
         """Force the boundary applies to the soil on ``nodes`` in the last cycle [N]
@@ -457,7 +463,7 @@ class Solver:
         return StepInfo(dt_s=dt, retries=retries, boundary_work_J=work)
 
     def _next_dt(self) -> float:
-        est = getattr(self, "_dt_est", None)
+        est = self._dt_est
         if est is None:
             est = self.stable_dt()
         return min(est, self.numerics.dt_growth * self._dt_prev)
