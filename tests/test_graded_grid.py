@@ -97,7 +97,14 @@ def test_uniform_grid_settings_dump_without_grading_so_old_digests_hold():
     from soilpen.scenarios.inertia import InertiaSettings
 
     plain = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10)
-    assert set(plain.model_dump(mode="json")) == set(ReversedSettings.model_fields) - {"grading"}
+    rezone = {"rezone_every", "rezone_weight", "rezone_size_ratio", "rezone_sweeps"}
+    assert set(plain.model_dump(mode="json")) == (set(ReversedSettings.model_fields)
+                                                  - {"grading"} - rezone)
+    # the rezoning options came later still, and are out of the dump while it is off; with it
+    # on, all of them are in
+    ale = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10, rezone_every=5)
+    assert rezone <= set(ale.model_dump(mode="json"))
+    assert ReversedSettings(**ale.model_dump()) == ale
     assert ReversedSettings(**plain.model_dump()) == plain
     assert input_digest({"settings": plain.model_dump(mode="json")}) != input_digest(
         {"settings": {**plain.model_dump(mode="json"), "grading": 1.0}})

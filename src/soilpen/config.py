@@ -55,14 +55,22 @@ class StrictModel(BaseModel):
     #: caches, results folders) of runs that do not use them stay what they were. Loading a
     #: dump without them gives the default back.
     omitted_at_default: ClassVar[tuple[str, ...]] = ()
+    #: Options of an option in ``omitted_at_default`` that only act when it is on: left out
+    #: (at their defaults) only while it is off, so that a run that uses the option has them
+    #: all in its digest, and a later change of their defaults cannot reuse its cache.
+    omitted_while_off: ClassVar[dict[str, tuple[str, ...]]] = {}
 
     @model_serializer(mode="wrap")
     def _omit_new_fields_at_default(self, handler: Any) -> Any:
         data = handler(self)
         if isinstance(data, dict):
+            fields = type(self).model_fields
             for name in self.omitted_at_default:
-                if name in data and getattr(self, name) == type(self).model_fields[name].default:
+                if name in data and getattr(self, name) == fields[name].default:
                     del data[name]
+                    for sub in self.omitted_while_off.get(name, ()):
+                        if sub in data and getattr(self, sub) == fields[sub].default:
+                            del data[sub]
         return data
 
 

@@ -134,6 +134,13 @@ class InertiaSettings(StrictModel):
         Relative distance to F_qs(V) that ends the non-stationary stage, in (0, 1).
     snapshot_depth_ratios : tuple of float
         H/d at which VTK snapshots of the grid are written (result folder only).
+    rezone_every, rezone_weight, rezone_size_ratio, rezone_sweeps : int, float, float, int
+        Rezoning (ALE, docs/solver.md "Rezoning (ALE)"): after every ``rezone_every``
+        accepted cycles the nodes of the cells whose size fell below ``rezone_size_ratio`` of
+        their initial size (and of the ring of cells around them) move ``rezone_weight`` of the
+        way towards a smoothed grid (``rezone_sweeps`` sweeps of the Winslow smoother), and the
+        cells are remapped onto it. ``rezone_every = 0``
+        (default): a pure Lagrangian grid, the paper's method.
     min_dt_ratio : float
         The run ends (``"time_step_collapse"``) when an accepted time step is shorter than
         this fraction of the CFL step of the undeformed grid, in [0, 1); 0 never.
@@ -153,7 +160,9 @@ class InertiaSettings(StrictModel):
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
-    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",)
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "rezone_every")
+    omitted_while_off: ClassVar[dict[str, tuple[str, ...]]] = {
+        "rezone_every": ("rezone_weight", "rezone_size_ratio", "rezone_sweeps")}
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
     final_depth_ratio: float = Field(default=8.0, gt=0.0, le=200.0)
@@ -169,6 +178,10 @@ class InertiaSettings(StrictModel):
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
+    rezone_every: int = Field(default=0, ge=0, le=1000)
+    rezone_weight: float = Field(default=1.0, gt=0.0, le=1.0)
+    rezone_size_ratio: float = Field(default=0.5, gt=0.0)
+    rezone_sweeps: int = Field(default=30, ge=1, le=1000)
 
     @field_validator("soil")
     @classmethod
@@ -251,7 +264,11 @@ class InertiaRun:
         self.solver = Solver(grid=g, material=self.mat, hydrodynamic=self.hydrodynamic,
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
-                                               second_order=settings.second_order),
+                                               second_order=settings.second_order,
+                                               rezone_every=settings.rezone_every,
+                                               rezone_weight=settings.rezone_weight,
+                                               rezone_size_ratio=settings.rezone_size_ratio,
+                                               rezone_sweeps=settings.rezone_sweeps),
                              contacts=[self.contact])
 
     @property

@@ -24,6 +24,7 @@ import numpy as np
 from soilpen.errors import ConfigError, MeshFailureError
 from soilpen.soil.kernels import initial_state
 from soilpen.solver import kernels as kern
+from soilpen.solver import rezone as rez
 from soilpen.solver.mesh import BC_FIXED, BC_FREE, BC_SLIP, StructuredGrid
 
 CFL_MAX = 0.6
@@ -57,6 +58,20 @@ class Numerics:
         Rejected cycles (each halving dt) before the run stops with MeshFailureError.
     dt_growth : float
         Largest ratio of one time step to the previous one.
+    rezone_every : int
+        Rezone and remap (ALE, :mod:`soilpen.solver.rezone`) after every this many accepted
+        cycles; 0 (default): a pure Lagrangian grid.
+    rezone_weight : float
+        Fraction of the way to the smoothed (Winslow) position a node moves in one rezone,
+        in (0, 1].
+    rezone_max_move : float
+        Largest move of a node in one rezone, as a fraction of its shortest edge, in (0, 0.5].
+    rezone_size_ratio : float
+        Only the cells whose size (shortest edge or height) fell below this fraction of their
+        initial size are rezoned, with the ring of cells around them; elsewhere the grid stays
+        Lagrangian. ``math.inf``: every cell.
+    rezone_sweeps : int
+        Jacobi sweeps of the smoother per rezone (each carries the smoothing one cell further).
     """
 
     cfl: float = 0.4
@@ -64,6 +79,11 @@ class Numerics:
     max_volume_change: float = 0.1
     max_retries: int = 6
     dt_growth: float = 1.1
+    rezone_every: int = 0
+    rezone_weight: float = 1.0
+    rezone_max_move: float = 0.25
+    rezone_size_ratio: float = 0.5
+    rezone_sweeps: int = 30
 
     def __post_init__(self) -> None:
         if not (0.0 < self.cfl <= CFL_MAX):
@@ -75,6 +95,19 @@ class Numerics:
             raise ConfigError(f"numerics.max_retries: must be >= 0, got {self.max_retries}")
         if not self.dt_growth >= 1.0:
             raise ConfigError(f"numerics.dt_growth: must be >= 1, got {self.dt_growth}")
+        if self.rezone_every < 0:
+            raise ConfigError(f"numerics.rezone_every: must be >= 0, got {self.rezone_every}")
+        if not (0.0 < self.rezone_weight <= 1.0):
+            raise ConfigError(f"numerics.rezone_weight: must be in (0, 1], got "
+                              f"{self.rezone_weight}")
+        if self.rezone_sweeps < 1:
+            raise ConfigError(f"numerics.rezone_sweeps: must be >= 1, got {self.rezone_sweeps}")
+        if not self.rezone_size_ratio > 0.0:
+            raise ConfigError(f"numerics.rezone_size_ratio: must be > 0, got "
+                              f"{self.rezone_size_ratio}")
+        if not (0.0 < self.rezone_max_move <= 0.5):
+            raise ConfigError(f"numerics.rezone_max_move: must be in (0, 0.5], got "
+                              f"{self.rezone_max_move}")
 
 
 _CELL_FIELDS = ("u_r", "u_z", "s_rr", "s_zz", "s_rz", "rho", "rho_star", "e_int", "w_plastic",
@@ -289,6 +322,14 @@ class Solver:
         self._dt_est: float | None = None
         self._dt_est_cell = -1
         self._blocks = self.row_blocks()
+        self._size0 = self.geometry.size.copy()
+        # rezoning (ALE): accepted rezones, the node kinds and the Winslow correction of the
+        # initial grid (made at the first rezone: contacts may be added after construction)
+        self.rezones = 0
+        self._rezone_kind: np.ndarray | None = None
+        self._winslow_corr: tuple[np.ndarray, np.ndarray] | None = None
+        self._mass_new = np.zeros(n) if self.numerics.rezone_every > 0 else None
+        self._remap_acc = np.zeros((n, 10)) if self.numerics.rezone_every > 0 else None
 
     # -- helpers -----------------------------------------------------------------------
     def _geometry(self, r: np.ndarray, z: np.ndarray, geo: Geometry) -> None:
@@ -460,7 +501,92 @@ class Solver:
         self._dt_prev = dt
         self._dt_est = dt_min
         self._dt_est_cell = dt_cell
+        every = self.numerics.rezone_every
+        if every > 0 and self.cycle % every == 0:
+            self.rezone()
         return StepInfo(dt_s=dt, retries=retries, boundary_work_J=work)
+
+    # -- rezoning (ALE) ----------------------------------------------------------------
+    def _rezone_setup(self) -> None:
+        g = self.grid
+        nd = np.arange(g.n_nodes)
+        i, j = nd % (g.ni + 1), nd // (g.ni + 1)
+        bc = self.boundary
+        kind = np.zeros(g.n_nodes, dtype=np.int8)
+        interior = (i > 0) & (i < g.ni) & (j > 0) & (j < g.nj)
+        kind[interior & (bc.kind == BC_FREE)] = rez.NODE_FREE
+        # nodes held at rest along the normal of a straight logical boundary line (the axis, a
+        # wall) slide along it; corners and moving or free boundaries stay Lagrangian
+        at_rest = (bc.kind == BC_SLIP) & (bc.u_r == 0.0) & (bc.u_z == 0.0)
+        on_r_line = (i == 0) | (i == g.ni)
+        on_z_line = (j == 0) | (j == g.nj)
+        kind[at_rest & on_r_line & ~on_z_line & (np.abs(bc.n_z) < 1e-12)] = rez.NODE_ON_R_LINE
+        kind[at_rest & on_z_line & ~on_r_line & (np.abs(bc.n_r) < 1e-12)] = rez.NODE_ON_Z_LINE
+        for contact in self.contacts:
+            candidates = getattr(contact, "candidates", None)
+            if candidates is not None:
+                kind[candidates] = rez.NODE_FIXED
+        r0, z0 = g.node_r_m, g.node_z_m
+        w_r, w_z = np.empty_like(r0), np.empty_like(z0)
+        zero = np.zeros_like(r0)
+        rez.winslow_positions(g.ni, g.nj, r0, z0, kind, zero, zero, w_r, w_z)
+        self._winslow_corr = (w_r - r0, w_z - z0)
+        self._rezone_kind = kind
+        self._rezone_flags = np.zeros(g.n_cells, dtype=np.int8)
+        self._rezone_w = np.zeros(g.n_nodes)
+
+    def rezone(self) -> bool:
+        """Move the interior nodes towards a smoother grid and remap the cells onto it
+        (:mod:`soilpen.solver.rezone`). Returns False when nothing moved or when the moved grid
+        would have a cell that is not valid (the rezone is then skipped: the state is kept)."""
+        if self._rezone_kind is None:
+            self._rezone_setup()
+        if self._mass_new is None:
+            self._mass_new = np.zeros(self.grid.n_cells)
+            self._remap_acc = np.zeros((self.grid.n_cells, 10))
+        g = self.grid
+        num = self.numerics
+        nodes = self.nodes
+        corr_r, corr_z = self._winslow_corr
+        flagged = rez.rezone_weights(g.ni, g.nj, self.geometry.size, self._size0,
+                                     num.rezone_size_ratio, num.rezone_weight,
+                                     self._rezone_flags, self._rezone_w)
+        if flagged == 0:
+            return False
+        moved = rez.relax_nodes(g.ni, g.nj, nodes.r, nodes.z, self._rezone_kind, corr_r, corr_z,
+                                self._rezone_w, num.rezone_max_move, num.rezone_sweeps,
+                                self._r_half, self._z_half, self._r_new, self._z_new)
+        if not moved > 0.0:
+            return False
+        geo = self._geo_new
+        self._geometry(self._r_new, self._z_new, geo)
+        if not (np.all(geo.volume > 0.0) and np.all(geo.size > 0.0)):
+            return False
+        st, out = self.cells, self._new
+        bad = rez.remap_cells(g.ni, g.nj, self.axisymmetric, nodes.r, nodes.z, self._r_new,
+                              self._z_new, self.geometry.volume, geo.volume, self.mass, st.u_r,
+                              st.u_z, st.e_int, st.s_rr, st.s_zz, st.s_rz, st.rho_star,
+                              st.w_plastic, self._remap_acc, self._mass_new, out.u_r, out.u_z,
+                              out.e_int, out.s_rr, out.s_zz, out.s_rz, out.rho, out.rho_star,
+                              out.w_plastic)
+        if bad >= 0:
+            return False
+        self._respond(out)
+        # the next step's bound: the CFL step on the new grid, and the volume-change bound of
+        # the last cycle in the cells where that was the one that bound
+        cfl = num.cfl
+        cfl_old = cfl * self.geometry.size / st.c_long
+        volume_bound = np.where(self._dt_cell < cfl_old * (1.0 - 1e-9), self._dt_cell, np.inf)
+        np.minimum(cfl * geo.size / out.c_long, volume_bound, out=self._dt_cell)
+        cell = int(np.argmin(self._dt_cell))
+        self._dt_est, self._dt_est_cell = float(self._dt_cell[cell]), cell
+        self.cells, self._new = out, st
+        self.geometry, self._geo_new = geo, self.geometry
+        nodes.r, self._r_new = self._r_new, nodes.r
+        nodes.z, self._z_new = self._z_new, nodes.z
+        self.mass, self._mass_new = self._mass_new, self.mass
+        self.rezones += 1
+        return True
 
     def _next_dt(self) -> float:
         est = self._dt_est
