@@ -135,6 +135,39 @@ def test_massive_body_follows_the_constant_velocity_force(runs):
     assert abs(f_inertia / f_impact_v - 1.0) > 0.15
 
 
+def test_rezoned_body_of_huge_mass_has_the_rezoned_constant_velocity_force(tmp_path):
+    """With rezoning (ALE) in both runs, a body too heavy to slow down feels the force of the
+    reversed run at its velocity: the rezone and remap do not interact with the body's
+    midpoint update (Lagrangian: 0.04 % apart at m = 8; rezoned: 0.35 %)."""
+    ale = {"rezone_every": 5}
+    body = tmp_path / "body"
+    r = inertia(1e6, body, **ale)
+    assert r["rezones"] > 0.1 * r["cycles"]
+    assert r["final_velocity_m_s"] == pytest.approx(V0, rel=1e-3)
+    rev = tmp_path / "rev"
+    run_reversed(ReversedSettings(head="hemisphere", diameter_m=D, velocity_m_s=V0, **GRID,
+                                  **CONTAINER, **ale), rev)
+    assert window_mean(body, "force_N") == pytest.approx(window_mean(rev, "force_N"), rel=0.01)
+
+
+@pytest.mark.xfail(strict=True, reason="with rezoning the force histories dip by 15-25 % near "
+                   "H/d 1.0-1.1 at m = 4-8 (the Lagrangian ones do not), so the decelerating "
+                   "body's window mean falls 5-11 % below the reversed force at its velocity "
+                   "(Lagrangian: 3 %); docs/solver.md, 'Rezoning (ALE)'")
+def test_rezoned_massive_body_follows_the_rezoned_constant_velocity_force(tmp_path):
+    """The Lagrangian test above, with rezoning (ALE) in both runs."""
+    ale = {"rezone_every": 5}
+    out = tmp_path / "body"
+    inertia(0.15, out, **ale)
+    ds = read_history(out / "history.nc")
+    v_mid = float(np.interp(0.5 * sum(WINDOW) * D, ds["depth_m"].values,
+                            ds["velocity_m_s"].values))
+    rev = tmp_path / "rev"
+    run_reversed(ReversedSettings(head="hemisphere", diameter_m=D, velocity_m_s=v_mid, **GRID,
+                                  **CONTAINER, **ale), rev)
+    assert window_mean(out, "force_N") == pytest.approx(window_mean(rev, "force_N"), rel=0.05)
+
+
 def test_nonstationary_stage_scales_as_S_over_m(runs):
     """The velocity lost in the non-stationary stage (its length on the abscissa of Fig. 8)
     is inversely proportional to the mass (S fixed): doubling m halves it."""

@@ -47,16 +47,17 @@ def _distorted(grid, rng, amplitude):
     return r, z
 
 
-def _remap(grid, r0, z0, r1, z1, state, axisymmetric=True):
+def _remap(grid, r0, z0, r1, z1, state, axisymmetric=True, second_order=True):
     v0 = _geometry(grid, r0, z0, axisymmetric)[1]
     v1 = _geometry(grid, r1, z1, axisymmetric)[1]
     n = grid.n_cells
     out = {k: np.zeros(n) for k in ("mass", "u_r", "u_z", "e_int", "s_rr", "s_zz", "s_rz", "rho",
                                      "rho_star", "w_plastic")}
-    bad = rez.remap_cells(grid.ni, grid.nj, axisymmetric, r0, z0, r1, z1, v0, v1,
+    bad = rez.remap_cells(grid.ni, grid.nj, axisymmetric, second_order, r0, z0, r1, z1, v0, v1,
                           state["mass"], state["u_r"], state["u_z"], state["e_int"],
                           state["s_rr"], state["s_zz"], state["s_rz"], state["rho_star"],
-                          state["w_plastic"], np.zeros((n, 10)), out["mass"], out["u_r"],
+                          state["w_plastic"], np.zeros((n, 10)), np.zeros(n), np.zeros(n),
+                          out["mass"], out["u_r"],
                           out["u_z"], out["e_int"], out["s_rr"], out["s_zz"], out["s_rz"],
                           out["rho"], out["rho_star"], out["w_plastic"])
     return bad, v0, v1, out
@@ -71,8 +72,10 @@ def _random_state(grid, rng, v0):
             "rho_star": rho * rng.uniform(1.0, 1.1, n), "w_plastic": rng.uniform(0, 1e-3, n)}
 
 
+@pytest.mark.parametrize("second_order", [True, False])
 @pytest.mark.parametrize("axisymmetric", [True, False])
-def test_remap_conserves_mass_momentum_energy_and_the_deviator_integral(axisymmetric):
+def test_remap_conserves_mass_momentum_energy_and_the_deviator_integral(axisymmetric,
+                                                                       second_order):
     rng = np.random.default_rng(1)
     grid = rectangular_grid(0.0, 0.01, 0.0, 0.02, 10, 20)
     r0, z0 = _distorted(grid, rng, 0.2)
@@ -87,7 +90,7 @@ def test_remap_conserves_mass_momentum_energy_and_the_deviator_integral(axisymme
             z1[j * nu + i] += 1e-4 * rng.uniform(-1, 1)
     v0 = _geometry(grid, r0, z0, axisymmetric)[1]
     st = _random_state(grid, rng, v0)
-    bad, v0, v1, out = _remap(grid, r0, z0, r1, z1, st, axisymmetric)
+    bad, v0, v1, out = _remap(grid, r0, z0, r1, z1, st, axisymmetric, second_order)
     assert bad == -1
     assert not np.allclose(out["mass"], st["mass"])  # something was exchanged
     m0, m1 = st["mass"], out["mass"]
@@ -107,9 +110,42 @@ def test_remap_conserves_mass_momentum_energy_and_the_deviator_integral(axisymme
     # density is the new mass over the new volume; the loading memory is never below it
     np.testing.assert_allclose(out["rho"], m1 / v1, rtol=1e-15)
     assert np.all(out["rho_star"] >= out["rho"])
-    # the averaging of velocities only ever takes kinetic energy (to the internal energy)
-    assert (0.5 * m1 * (out["u_r"] ** 2 + out["u_z"] ** 2)).sum() <= \
-        (0.5 * m0 * (st["u_r"] ** 2 + st["u_z"] ** 2)).sum()
+    if not second_order:
+        # the averaging of velocities only ever takes kinetic energy (to the internal energy)
+        assert (0.5 * m1 * (out["u_r"] ** 2 + out["u_z"] ** 2)).sum() <= \
+            (0.5 * m0 * (st["u_r"] ** 2 + st["u_z"] ** 2)).sum()
+
+
+def test_second_order_remap_of_a_linear_field_is_far_closer_than_first_order():
+    """A planar grid whose every other column of interior nodes shifts by 0.1 of a cell in r
+    (cells alternately grow and shrink) carries a linear field q = a + b r: the exact remapped
+    cell means are the field at the new centroids. The first-order remap errs by b * shift / 2
+    (a shrinking cell keeps its old mean); the limited linear one by the second-order
+    remainder, b shift^2 / (2 (h - shift)), about a ninth of that here."""
+    grid = rectangular_grid(0.0, 0.02, 0.0, 0.02, 20, 20)
+    h = 1e-3
+    r0, z0 = grid.node_r_m.copy(), grid.node_z_m.copy()
+    nu = grid.ni + 1
+    r1 = r0.copy()
+    for j in range(1, grid.nj):
+        for i in range(2, grid.ni, 2):
+            r1[j * nu + i] += 0.1 * h
+    _area0, v0, cr0, _, _ = _geometry(grid, r0, z0, axisymmetric=False)
+    n = grid.n_cells
+    st = {"mass": 1700.0 * v0, "u_r": 10.0 + 1e4 * cr0, "u_z": np.zeros(n),
+          "e_int": np.zeros(n), "s_rr": np.zeros(n), "s_zz": np.zeros(n), "s_rz": np.zeros(n),
+          "rho_star": np.full(n, 1700.0), "w_plastic": np.zeros(n)}
+    ci, _cj = np.meshgrid(np.arange(grid.ni), np.arange(grid.nj))
+    inner = ((ci >= 2) & (ci <= grid.ni - 3)).ravel()
+    errors = {}
+    for order in (True, False):
+        bad, _, _v1, out = _remap(grid, r0, z0, r1, z1=z0, state=st, axisymmetric=False,
+                                 second_order=order)
+        assert bad == -1
+        cr1 = _geometry(grid, r1, z0, axisymmetric=False)[2]
+        errors[order] = np.max(np.abs(out["u_r"] - (10.0 + 1e4 * cr1))[inner])
+    assert errors[False] == pytest.approx(1e4 * 0.05 * h, rel=0.02)
+    assert errors[True] == pytest.approx(1e4 * (0.1 * h) ** 2 / (2 * 0.9 * h), rel=0.02)
 
 
 def test_remap_keeps_a_uniform_state_uniform_and_volumes_add_up():

@@ -440,6 +440,11 @@ _GradingOpt = Annotated[float | None, typer.Option("--grading", help="Growth rat
                                                    "cells away from the head, 1 to 1.2 "
                                                    "(default 1: square cells everywhere, as "
                                                    "in the paper; 1.05 halves the cells).")]
+_RezoneOpt = Annotated[int | None, typer.Option("--rezone-every", min=0, help="Rezone the "
+                                                 "crushed cells and remap (ALE) after every "
+                                                 "this many cycles (default 0: a pure "
+                                                 "Lagrangian grid, as in the paper; 5: "
+                                                 "docs/solver.md, 'Rezoning (ALE)').")]
 
 # Key results of one reversed run, in the order the table shows them.
 _REVERSED_TABLE = (
@@ -510,6 +515,7 @@ def reversed_cmd(
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
+    rezone_every: _RezoneOpt = None,
 ) -> None:
     """Reversed experiment: the rigid head at constant --velocity into soil in a rigid container.
 
@@ -523,7 +529,8 @@ def reversed_cmd(
             diameter_m=diameter, half_angle_deg=half_angle, crh=crh, friction=friction,
             soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
             container_length_m=container_length, final_depth_ratio=final_depth,
-            snapshots=snapshots, threads=threads, cfl=cfl, grading=grading)
+            snapshots=snapshots, threads=threads, cfl=cfl, grading=grading,
+            rezone_every=rezone_every)
         run = _api("soilpen.scenarios.reversed", "run_reversed")
         with progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress:
             try:
@@ -560,6 +567,7 @@ def convergence_cmd(
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
+    rezone_every: _RezoneOpt = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address "
                                                   "(default: a local cluster; 'synchronous': "
                                                   "in this process).")] = None,
@@ -575,7 +583,7 @@ def convergence_cmd(
             crh=crh, friction=friction, soil=soil, yield_form=yield_form,
             container_diameter_m=container_diameter, container_length_m=container_length,
             final_depth_ratio=final_depth, snapshots=snapshots, threads=threads, cfl=cfl,
-            grading=grading)
+            grading=grading, rezone_every=rezone_every)
         run = _api("soilpen.scenarios.convergence", "run_convergence")
         with progress_bar(f"grid series {','.join(map(str, grids))}") as progress:
             results = run(settings, grids, out, progress, scheduler)
@@ -644,6 +652,7 @@ def penetrate_cmd(
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
+    rezone_every: _RezoneOpt = None,
 ) -> None:
     """Penetration by inertia: a rigid body of --mass hits a soil half-space at --velocity.
 
@@ -658,7 +667,7 @@ def penetrate_cmd(
                        friction=friction, soil=soil, yield_form=yield_form,
                        domain_radius_ratio=domain_radius, domain_depth_ratio=domain_depth,
                        final_depth_ratio=final_depth, stop_velocity_ratio=stop_velocity,
-                       threads=threads, cfl=cfl, grading=grading)
+                       threads=threads, cfl=cfl, grading=grading, rezone_every=rezone_every)
         if snapshots is not None:
             given["snapshot_depth_ratios"] = _parse_ratios(snapshots, "--snapshots")
         settings = _make_settings(settings_cls, given)

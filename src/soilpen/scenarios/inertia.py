@@ -638,6 +638,7 @@ def summarize(run: InertiaRun, series: dict[str, list[float]], wall_hit_time_s: 
         "domain_radius_m": run.domain_radius_m,
         "domain_depth_m": run.domain_depth_m,
         "cycles": s.cycle,
+        "rezones": s.rezones,
         **time_step_summary(series, s, run.grid),
         "wall_time_s": wall_time_s,
         "ns_per_cell_cycle": wall_time_s / cycles / run.grid.n_cells * 1e9,

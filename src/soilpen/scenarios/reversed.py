@@ -499,6 +499,7 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "container_radius_m": run.container_radius_m,
         "container_length_m": run.container_length_m,
         "cycles": s.cycle,
+        "rezones": s.rezones,
         **time_step_summary(series, s, run.grid),
         "wall_time_s": wall_time_s,
         "ns_per_cell_cycle": wall_time_s / cycles / run.grid.n_cells * 1e9,

@@ -12,11 +12,13 @@ the Lagrangian step conserves (docs/solver.md, "Rezoning (ALE)"). Two kernels:
   here with a reference correction: the move is towards ``W(x) - (W(x0) - x0)``, so that the
   initial grid (uniform or graded) is a fixed point and only the deformation is smoothed. The
   move is capped at ``max_move`` times the node's shortest edge, which keeps every swept region
-  inside the two cells it lies between (the first-order remap needs that).
-* :func:`remap_cells` -- the remap: first-order donor-cell fluxes through the region each face
-  sweeps as its two nodes move (Benson 1992, "Computational methods in Lagrangian and Eulerian
-  hydrocodes", section 4; Margolin and Shashkov 2003). The swept volumes are exact r-weighted
-  polygon integrals, so the old volume plus the swept volumes is the new volume to round-off;
+  inside the two cells it lies between (the donor-cell remap needs that).
+* :func:`remap_cells` -- the remap: donor-cell fluxes through the region each face sweeps as
+  its two nodes move (Benson 1992, "Computational methods in Lagrangian and Eulerian
+  hydrocodes", section 4; Margolin and Shashkov 2003), with the donor's values at the face from
+  the solver's own limited linear reconstruction (second order; cell values at first order).
+  The swept volumes are exact r-weighted polygon integrals, so the old volume plus the swept
+  volumes is the new volume to round-off;
   mass, axial and radial momentum sums, total energy (kinetic plus internal: the kinetic energy
   the averaging of velocities removes goes to the internal energy, as in the ReALE scheme of
   Loubere, Maire, Shashkov et al. 2010), plastic work and the volume integral of the stress
@@ -35,7 +37,7 @@ import numba
 import numpy as np
 
 from soilpen.soil.kernels import update_max_density
-from soilpen.solver.kernels import _ROW_JIT, _U, _U1
+from soilpen.solver.kernels import _ROW_JIT, _U, _U1, _slopes
 
 NODE_FIXED = 0
 NODE_FREE = 1
@@ -272,41 +274,83 @@ def _swept_volume(ra0, za0, ra1, za1, rb1, zb1, rb0, zb0, axisymmetric):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _exchange(dv, gain, lose, vol, mass, u_r, u_z, e_int, s_rr, s_zz, s_rz, rho_star,
-              w_plastic, acc):
-    """Move the content of the swept volume ``dv`` (> 0: from cell ``lose`` to cell ``gain``;
-    < 0 the other way) with the densities of the donor cell (first-order upwind)."""
-    donor = lose if dv > 0.0 else gain
-    f = dv / vol[donor]  # the share of the donor's volume that changes cell
-    m = f * mass[donor]
-    q = (m, m * u_r[donor], m * u_z[donor], m * e_int[donor],
-         0.5 * m * (u_r[donor] ** 2 + u_z[donor] ** 2), dv * s_rr[donor], dv * s_zz[donor],
-         dv * s_rz[donor], m * rho_star[donor], f * w_plastic[donor])
+def _face_value(q, c, i, j, ni, nj, along_j, sign, second_order):
+    """Value of ``q`` at the middle of a face of cell c = (i, j): the limited linear
+    reconstruction of the solver (:func:`soilpen.solver.kernels._slopes`, van Leer slopes and
+    Barth-Jespersen) at logical offset ``sign / 2`` along i (``along_j`` False) or j; the cell
+    value at first order."""
+    qc = q[c]
+    if not second_order:
+        return qc
+    has_l = i > 0
+    has_r = i < ni - 1
+    has_d = j > 0
+    has_u = j < nj - 1
+    di, dj = _slopes(qc, has_l, q[c - 1] if has_l else qc, has_r, q[c + 1] if has_r else qc,
+                     has_d, q[c - ni] if has_d else qc, has_u, q[c + ni] if has_u else qc, True)
+    return qc + 0.5 * sign * (dj if along_j else di)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _exchange(dv, low, high, i, j, ni, nj, along_j, second_order, u_r, u_z, e_int, s_rr, s_zz,
+              s_rz, rho_star, rho, w_density, acc):
+    """Move the content of the volume ``dv`` swept by the face between cell ``low`` = (i, j)
+    and ``high`` (its neighbour up in i, or in j if ``along_j``): dv > 0 goes from ``high``
+    to ``low``, dv < 0 the other way, with the donor's values at the face (upwind; limited
+    linear reconstruction at second order)."""
+    if dv > 0.0:
+        donor = high
+        di = i if along_j else i + 1
+        dj = j + 1 if along_j else j
+        sign = -1.0
+    else:
+        donor = low
+        di = i
+        dj = j
+        sign = 1.0
+    rho_f = _face_value(rho, donor, di, dj, ni, nj, along_j, sign, second_order)
+    ur = _face_value(u_r, donor, di, dj, ni, nj, along_j, sign, second_order)
+    uz = _face_value(u_z, donor, di, dj, ni, nj, along_j, sign, second_order)
+    m = rho_f * dv
+    q = (m, m * ur, m * uz,
+         m * _face_value(e_int, donor, di, dj, ni, nj, along_j, sign, second_order),
+         0.5 * m * (ur * ur + uz * uz),
+         dv * _face_value(s_rr, donor, di, dj, ni, nj, along_j, sign, second_order),
+         dv * _face_value(s_zz, donor, di, dj, ni, nj, along_j, sign, second_order),
+         dv * _face_value(s_rz, donor, di, dj, ni, nj, along_j, sign, second_order),
+         m * _face_value(rho_star, donor, di, dj, ni, nj, along_j, sign, second_order),
+         dv * _face_value(w_density, donor, di, dj, ni, nj, along_j, sign, second_order))
     for k in range(10):
-        acc[gain, k] += q[k]
-        acc[lose, k] -= q[k]
+        acc[low, k] += q[k]
+        acc[high, k] -= q[k]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def remap_cells(ni, nj, axisymmetric, r_old, z_old, r_new, z_new, vol_old, vol_new,
-                mass, u_r, u_z, e_int, s_rr, s_zz, s_rz, rho_star, w_plastic, acc,
-                o_mass, o_u_r, o_u_z, o_e_int, o_s_rr, o_s_zz, o_s_rz, o_rho, o_rho_star,
-                o_w_plastic):
+def remap_cells(ni, nj, axisymmetric, second_order, r_old, z_old, r_new, z_new, vol_old,
+                vol_new, mass, u_r, u_z, e_int, s_rr, s_zz, s_rz, rho_star, w_plastic, acc,
+                rho, w_density, o_mass, o_u_r, o_u_z, o_e_int, o_s_rr, o_s_zz, o_s_rz, o_rho,
+                o_rho_star, o_w_plastic):
     """The remap of the cell state from the grid (``r_old``, ``z_old``) to (``r_new``,
-    ``z_new``) (same topology, boundary nodes unmoved or sliding along the axis).
+    ``z_new``) (same topology, boundary nodes unmoved or sliding along their lines).
 
-    Conserved exactly (to round-off): the sums of mass, of ``m u_r`` and ``m u_z``, of
-    ``m e + m |u|^2 / 2`` (the kinetic energy lost to the averaging of velocities goes to the
-    internal energy of the cell that lost it), of ``V s`` and of the plastic work; the maximum
-    density ``rho_star`` is mass-averaged, then at least the new density (the loading memory,
-    :func:`soilpen.soil.kernels.update_max_density`). ``acc`` is (n_cells, 10) scratch.
-    Returns the index of the first cell whose new mass is not positive, or -1.
+    Each face's swept volume carries the donor cell's density, velocity, specific energy,
+    deviator, maximum density and plastic work per volume, taken at the face from the limited
+    linear reconstruction (``second_order``) or as the cell values (first order). Conserved
+    exactly (to round-off): the sums of mass, of ``m u_r`` and ``m u_z``, of
+    ``m e + m |u|^2 / 2`` (the kinetic energy the averaging of velocities removes goes to the
+    internal energy of the cell), of ``V s`` and of the plastic work; the maximum density
+    ``rho_star`` is mass-averaged, then at least the new density (the loading memory,
+    :func:`soilpen.soil.kernels.update_max_density`). ``acc`` is (n_cells, 10) scratch,
+    ``rho`` and ``w_density`` scratch over the cells. Returns the index of the first cell whose
+    new mass is not positive, or -1.
     """
     n = ni * nj
     nu = ni + 1
     for c in range(n):
         for k in range(10):
             acc[c, k] = 0.0
+        rho[c] = mass[c] / vol_old[c]
+        w_density[c] = w_plastic[c] / vol_old[c]
     for j in range(nj):
         for i in range(ni):
             c = j * ni + i
@@ -317,8 +361,8 @@ def remap_cells(ni, nj, axisymmetric, r_old, z_old, r_new, z_new, vol_old, vol_n
                 dv = _swept_volume(r_old[a], z_old[a], r_new[a], z_new[a], r_new[b], z_new[b],
                                    r_old[b], z_old[b], axisymmetric)
                 if dv != 0.0:
-                    _exchange(dv, c, c + 1, vol_old, mass, u_r, u_z, e_int, s_rr, s_zz, s_rz,
-                              rho_star, w_plastic, acc)
+                    _exchange(dv, c, c + 1, i, j, ni, nj, False, second_order, u_r, u_z, e_int,
+                              s_rr, s_zz, s_rz, rho_star, rho, w_density, acc)
             if j + 1 < nj:
                 # face between c and the cell above: nodes (i+1, j+1) -> (i, j+1)
                 a = (j + 1) * nu + i + 1
@@ -326,8 +370,8 @@ def remap_cells(ni, nj, axisymmetric, r_old, z_old, r_new, z_new, vol_old, vol_n
                 dv = _swept_volume(r_old[a], z_old[a], r_new[a], z_new[a], r_new[b], z_new[b],
                                    r_old[b], z_old[b], axisymmetric)
                 if dv != 0.0:
-                    _exchange(dv, c, c + ni, vol_old, mass, u_r, u_z, e_int, s_rr, s_zz, s_rz,
-                              rho_star, w_plastic, acc)
+                    _exchange(dv, c, c + ni, i, j, ni, nj, True, second_order, u_r, u_z, e_int,
+                              s_rr, s_zz, s_rz, rho_star, rho, w_density, acc)
     bad = -1
     for c in range(n):
         m0 = mass[c]

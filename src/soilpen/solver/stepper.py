@@ -563,12 +563,13 @@ class Solver:
         if not (np.all(geo.volume > 0.0) and np.all(geo.size > 0.0)):
             return False
         st, out = self.cells, self._new
-        bad = rez.remap_cells(g.ni, g.nj, self.axisymmetric, nodes.r, nodes.z, self._r_new,
-                              self._z_new, self.geometry.volume, geo.volume, self.mass, st.u_r,
-                              st.u_z, st.e_int, st.s_rr, st.s_zz, st.s_rz, st.rho_star,
-                              st.w_plastic, self._remap_acc, self._mass_new, out.u_r, out.u_z,
-                              out.e_int, out.s_rr, out.s_zz, out.s_rz, out.rho, out.rho_star,
-                              out.w_plastic)
+        rho_scratch, w_scratch = self._update_scratch[0], self._update_scratch[1]
+        bad = rez.remap_cells(g.ni, g.nj, self.axisymmetric, num.second_order, nodes.r, nodes.z,
+                              self._r_new, self._z_new, self.geometry.volume, geo.volume,
+                              self.mass, st.u_r, st.u_z, st.e_int, st.s_rr, st.s_zz, st.s_rz,
+                              st.rho_star, st.w_plastic, self._remap_acc, rho_scratch,
+                              w_scratch, self._mass_new, out.u_r, out.u_z, out.e_int, out.s_rr,
+                              out.s_zz, out.s_rz, out.rho, out.rho_star, out.w_plastic)
         if bad >= 0:
             return False
         self._respond(out)
