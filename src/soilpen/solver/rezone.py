@@ -113,13 +113,14 @@ def _line_node(i, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z):
 
 
 @numba.njit(**_ROW_JIT)
-def _winslow_row(ju, nu_cells, r, z, kind, corr_r, corr_z, out_r, out_z):
+def _winslow_row(ju, nu_cells, i_start, i_end, r, z, kind, corr_r, corr_z, out_r, out_z):
     """The interior nodes of node row ``ju`` in :func:`winslow_positions`: a loop with affine
     unsigned addresses and no calls or branches (``noalias`` arrays: the outputs are never the
-    inputs), which LLVM vectorises (as the solver's row kernels, soilpen.solver.kernels)."""
+    inputs), which LLVM vectorises (as the solver's row kernels, soilpen.solver.kernels); nodes
+    ``i_start`` to ``i_end - 1``, within 1 to ``nu_cells - 1``."""
     nu = nu_cells + _U1
     row = ju * nu
-    for i in range(_U1, nu_cells):
+    for i in range(i_start, i_end):
         nd = row + i
         n = nd + nu
         s = nd - nu
@@ -141,23 +142,38 @@ def _winslow_row(ju, nu_cells, r, z, kind, corr_r, corr_z, out_r, out_z):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def winslow_positions(ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z):
-    """Winslow position minus ``corr`` of every movable node (``kind`` != 0) from the positions
-    ``r``, ``z``; the fixed nodes are copied. A node of kind 2 (3) lies on a logical boundary
-    line of constant r (z) and keeps its r (z); its stencil mirrors the nodes inside across the
-    line. Interior nodes take a branch-free loop (most of the cost), the lines a mirrored one."""
+def winslow_box(ni, nj, i0, i1, j0, j1, r, z, kind, corr_r, corr_z, out_r, out_z):
+    """Winslow position minus ``corr`` of the movable nodes (``kind`` != 0) in the box of
+    logical nodes i0 <= i <= i1, j0 <= j <= j1, from the positions ``r``, ``z``; the fixed ones
+    in the box are copied, nothing outside it is written. A node of kind 2 (3) lies on a
+    logical boundary line of constant r (z) and keeps its r (z); its stencil mirrors the nodes
+    inside across the line. Interior nodes take a branch-free loop (most of the cost), the
+    lines a mirrored one."""
     nu = ni + 1
-    for nd in range(nu * (nj + 1)):
-        out_r[nd] = r[nd]
-        out_z[nd] = z[nd]
-    for j in range(1, nj):
-        _winslow_row(_U(j), _U(ni), r, z, kind, corr_r, corr_z, out_r, out_z)
-    for j in range(1, nj):
-        _line_node(0, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
-        _line_node(ni, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
-    for i in range(1, ni):
-        _line_node(i, 0, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
-        _line_node(i, nj, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            nd = j * nu + i
+            out_r[nd] = r[nd]
+            out_z[nd] = z[nd]
+    for j in range(max(j0, 1), min(j1, nj - 1) + 1):
+        _winslow_row(_U(j), _U(ni), _U(max(i0, 1)), _U(min(i1, ni - 1) + 1), r, z, kind,
+                     corr_r, corr_z, out_r, out_z)
+    for j in range(max(j0, 1), min(j1, nj - 1) + 1):
+        if i0 == 0:
+            _line_node(0, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
+        if i1 == ni:
+            _line_node(ni, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
+    for i in range(max(i0, 1), min(i1, ni - 1) + 1):
+        if j0 == 0:
+            _line_node(i, 0, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
+        if j1 == nj:
+            _line_node(i, nj, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def winslow_positions(ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z):
+    """:func:`winslow_box` over the whole grid."""
+    winslow_box(ni, nj, 0, ni, 0, nj, r, z, kind, corr_r, corr_z, out_r, out_z)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -210,16 +226,39 @@ def relax_nodes(ni, nj, r, z, kind, corr_r, corr_z, weight, max_move, sweeps, tm
     ``x <- W(x) - corr`` (``corr = W(x0) - x0`` of the initial grid,
     :func:`winslow_positions`), each move capped at ``max_move`` times the node's shortest edge
     to its logical neighbours. ``tmp_r``, ``tmp_z``: scratch over the nodes. Returns the largest
-    move [m]."""
+    move [m].
+
+    The sweeps run over the box of the nodes with a weight, widened by ``sweeps`` nodes: a
+    Jacobi sweep carries information one node further, so the targets of those nodes are the
+    same as from sweeps over the whole grid, at a fraction of the cost."""
+    nu = ni + 1
+    i0, i1, j0, j1 = ni + 1, -1, nj + 1, -1
+    for j in range(nj + 1):
+        for i in range(nu):
+            if weight[j * nu + i] != 0.0:
+                i0 = min(i0, i)
+                i1 = max(i1, i)
+                j0 = min(j0, j)
+                j1 = max(j1, j)
+    for nd in range(nu * (nj + 1)):
+        out_r[nd] = r[nd]
+        out_z[nd] = z[nd]
+        tmp_r[nd] = r[nd]
+        tmp_z[nd] = z[nd]
+    if i1 < 0:
+        return 0.0
+    i0 = max(i0 - sweeps, 0)
+    i1 = min(i1 + sweeps, ni)
+    j0 = max(j0 - sweeps, 0)
+    j1 = min(j1 + sweeps, nj)
     src_r = r
     src_z = z
     for sweep in range(sweeps):
         dst_r = out_r if (sweeps - sweep) % 2 == 1 else tmp_r
         dst_z = out_z if (sweeps - sweep) % 2 == 1 else tmp_z
-        winslow_positions(ni, nj, src_r, src_z, kind, corr_r, corr_z, dst_r, dst_z)
+        winslow_box(ni, nj, i0, i1, j0, j1, src_r, src_z, kind, corr_r, corr_z, dst_r, dst_z)
         src_r = dst_r
         src_z = dst_z
-    nu = ni + 1
     largest = 0.0
     for j in range(nj + 1):
         for i in range(nu):
