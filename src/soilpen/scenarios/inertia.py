@@ -135,12 +135,8 @@ class InertiaSettings(StrictModel):
     snapshot_depth_ratios : tuple of float
         H/d at which VTK snapshots of the grid are written (result folder only).
     rezone_every, rezone_weight, rezone_size_ratio, rezone_sweeps : int, float, float, int
-        Rezoning (ALE, docs/solver.md "Rezoning (ALE)"): after every ``rezone_every``
-        accepted cycles the nodes of the cells whose size fell below ``rezone_size_ratio`` of
-        their initial size (and of the ring of cells around them) move ``rezone_weight`` of the
-        way towards a smoothed grid (``rezone_sweeps`` sweeps of the Winslow smoother), and the
-        cells are remapped onto it. ``rezone_every = 0``
-        (default): a pure Lagrangian grid, the paper's method.
+        Rezoning (ALE), as in :class:`soilpen.scenarios.reversed.ReversedSettings`; 0
+        (default): a pure Lagrangian grid.
     min_dt_ratio : float
         The run ends (``"time_step_collapse"``) when an accepted time step is shorter than
         this fraction of the CFL step of the undeformed grid, in [0, 1); 0 never.

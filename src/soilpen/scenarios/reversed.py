@@ -96,8 +96,8 @@ class ReversedSettings(StrictModel):
         accepted cycles the nodes of the cells whose size fell below ``rezone_size_ratio`` of
         their initial size (and of the ring of cells around them) move ``rezone_weight`` of the
         way towards a smoothed grid (``rezone_sweeps`` sweeps of the Winslow smoother), and the
-        cells are remapped onto it. ``rezone_every = 0``
-        (default): a pure Lagrangian grid, the paper's method.
+        cells are remapped onto it. ``rezone_every = 0`` (default): a pure Lagrangian grid,
+        the paper's method.
     min_dt_ratio : float
         The run stops (MeshFailureError, "time step collapsed") when an accepted time step is
         shorter than this fraction of the initial CFL step: cells crushed at the head's rim
