@@ -402,6 +402,23 @@ def test_tiny_cli_run_writes_summary_and_history(tmp_path):
     assert history["depth_m"].values[-1] == pytest.approx(0.3 * D)
 
 
+def test_cli_rezoning_option_reaches_the_run_and_its_digest(tmp_path):
+    out = tmp_path / "run"
+    result = runner.invoke(cli.app, ["reversed", *TINY, "--head", "hemisphere",
+                                     "--rezone-every", "2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["results"]["rezones"] > 0
+    settings = summary["inputs"]["settings"]
+    assert settings["rezone_every"] == 2
+    # with the option on, all its parameters are in the inputs (and so in the digest)
+    assert {"rezone_weight", "rezone_size_ratio", "rezone_sweeps"} <= set(settings)
+    bad = runner.invoke(cli.app, ["reversed", *TINY, "--rezone-every", "-1", "--out",
+                                  str(tmp_path / "bad")])
+    assert bad.exit_code == 2
+    assert "rezone-every" in bad.output
+
+
 @pytest.mark.parametrize(("args", "field"), [
     (["--head", "square"], "head"),
     (["--velocity", "0"], "velocity_m_s"),
