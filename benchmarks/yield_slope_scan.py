@@ -1,7 +1,7 @@
 """The quasistationary force against the slope of the yield curve above a node: is it monotone?
 
 Run: python benchmarks/yield_slope_scan.py --head flat --m 20 [--velocity 100]
-[--slopes 0,0.5,1,1.5,2] [--threads 1]
+[--slopes 0,0.5,1,1.5,2] [--threads 1] [--rezone-every 5]
 The sequential identification (docs/identification.md) assumes that a reversed run's force
 rises with the slope of the segment it adjusts. This scan makes that segment's runs directly:
 the dry_sand preset with the broken line sigma_y = 0.01 MPa at p = 0, 9.6 MPa at 7.93 MPa
@@ -11,7 +11,8 @@ container, graded grid 1.05, to H/d 1.2, the force averaged over the fixed windo
 force, the mean face pressure over the window, and the part of the plateau force that the
 outermost soil node in contact carries (``edge_force_share``, docs/reversed.md, "Why the flat
 head's force rises"), and the force less that part. Writes
-benchmarks/results/yield_slope_scan_{head}_m{m}_V{velocity}.json.
+benchmarks/results/yield_slope_scan_{head}_m{m}_V{velocity}.json (``..._rezoned.json`` with
+``--rezone-every``: the rezoning option, docs/solver.md "Rezoning (ALE)").
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ NODE_YIELD_PA = 9.6e6
 SIGMA0_PA = 1.0e4
 
 
-def one(head: str, m: int, velocity: float, slope: float, threads: int | None) -> dict:
+def one(head: str, m: int, velocity: float, slope: float, threads: int | None,
+        rezone_every: int = 0) -> dict:
     from soilpen.scenarios.reversed import ReversedSettings, run_reversed
     from soilpen.soil import get_preset
 
@@ -40,7 +42,7 @@ def one(head: str, m: int, velocity: float, slope: float, threads: int | None) -
                                 grading=1.05, container_diameter_m=0.2,
                                 container_length_m=0.2, final_depth_ratio=1.2,
                                 force_window_depth_ratio=(0.5, 1.2), material=material,
-                                threads=threads)
+                                threads=threads, rezone_every=rezone_every)
     t0 = time.perf_counter()
     r = run_reversed(settings)
     plateau = r["quasistationary_force_N"]
@@ -61,11 +63,14 @@ def main() -> None:
     parser.add_argument("--velocity", type=float, default=100.0)
     parser.add_argument("--slopes", default="0,0.5,1,1.5,2")
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--rezone-every", type=int, default=0)
     args = parser.parse_args()
-    rows = [one(args.head, args.m, args.velocity, float(a), args.threads)
+    rows = [one(args.head, args.m, args.velocity, float(a), args.threads, args.rezone_every)
             for a in args.slopes.split(",")]
-    write_report(f"yield_slope_scan_{args.head}_m{args.m}_V{args.velocity:g}.json",
+    suffix = "_rezoned" if args.rezone_every else ""
+    write_report(f"yield_slope_scan_{args.head}_m{args.m}_V{args.velocity:g}{suffix}.json",
                  {"head": args.head, "cells_per_radius": args.m,
+                  "rezone_every": args.rezone_every,
                   "velocity_m_s": args.velocity, "node_pressure_Pa": NODE_PRESSURE_PA,
                   "node_yield_stress_Pa": NODE_YIELD_PA, "runs": rows})
 
