@@ -87,7 +87,7 @@ def _neighbour(ii, jj, ni, nj, r, z, r_line, z_line):
     return rq, zq
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _line_node(i, j, ni, nj, r, z, kind, corr_r, corr_z, out_r, out_z):
     """:func:`winslow_positions` at a node of a logical boundary line (mirrored stencil)."""
     nd = j * (ni + 1) + i
@@ -312,12 +312,13 @@ def _swept_volume(ra0, za0, ra1, za1, rb1, zb1, rb0, zb0, axisymmetric):
     return 0.5 * (x01 + x12 + x23 + x30)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _face_value(q, c, i, j, ni, nj, along_j, sign, second_order):
     """Value of ``q`` at the middle of a face of cell c = (i, j): the limited linear
     reconstruction of the solver (:func:`soilpen.solver.kernels._slopes`, van Leer slopes and
     Barth-Jespersen) at logical offset ``sign / 2`` along i (``along_j`` False) or j; the cell
-    value at first order."""
+    value at first order. A called function, not inlined (nor is :func:`_exchange`): the
+    remap's twenty uses inlined took a minute to compile, against 5 s."""
     qc = q[c]
     if not second_order:
         return qc
@@ -330,7 +331,7 @@ def _face_value(q, c, i, j, ni, nj, along_j, sign, second_order):
     return qc + 0.5 * sign * (dj if along_j else di)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _exchange(dv, low, high, i, j, ni, nj, along_j, second_order, u_r, u_z, e_int, s_rr, s_zz,
               s_rz, rho_star, rho, w_density, acc):
     """Move the content of the volume ``dv`` swept by the face between cell ``low`` = (i, j)
