@@ -57,9 +57,9 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from soilpen.analysis.forces import PAPER_SOUND_SPEED_M_S, peak_force
-from soilpen.config import StrictModel
 from soilpen.errors import ConfigError, MeshFailureError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
     record_time_step,
@@ -88,7 +88,7 @@ STOP_REASONS = ("stopped", "max_depth", "end_time", "max_cycles", "time_step_col
                 "mesh_failure")
 
 
-class InertiaSettings(StrictModel):
+class InertiaSettings(RezoneOptions):
     """Settings of a penetration-by-inertia run. SI units; every field carries its unit.
 
     Attributes
@@ -135,8 +135,7 @@ class InertiaSettings(StrictModel):
     snapshot_depth_ratios : tuple of float
         H/d at which VTK snapshots of the grid are written (result folder only).
     rezone_every, rezone_weight, rezone_size_ratio, rezone_sweeps : int, float, float, int
-        Rezoning (ALE), as in :class:`soilpen.scenarios.reversed.ReversedSettings`; 0
-        (default): a pure Lagrangian grid.
+        Rezoning (ALE): :class:`soilpen.scenarios._rezone.RezoneOptions`.
     min_dt_ratio : float
         The run ends (``"time_step_collapse"``) when an accepted time step is shorter than
         this fraction of the CFL step of the undeformed grid, in [0, 1); 0 never.
@@ -156,9 +155,8 @@ class InertiaSettings(StrictModel):
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
-    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "rezone_every")
-    omitted_while_off: ClassVar[dict[str, tuple[str, ...]]] = {
-        "rezone_every": ("rezone_weight", "rezone_size_ratio", "rezone_sweeps")}
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",
+                                                      *RezoneOptions.omitted_at_default)
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
     final_depth_ratio: float = Field(default=8.0, gt=0.0, le=200.0)
@@ -174,10 +172,6 @@ class InertiaSettings(StrictModel):
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
-    rezone_every: int = Field(default=0, ge=0, le=1000)
-    rezone_weight: float = Field(default=1.0, gt=0.0, le=1.0)
-    rezone_size_ratio: float = Field(default=0.5, gt=0.0)
-    rezone_sweeps: int = Field(default=30, ge=1, le=1000)
 
     @field_validator("soil")
     @classmethod
@@ -261,10 +255,7 @@ class InertiaRun:
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
                                                second_order=settings.second_order,
-                                               rezone_every=settings.rezone_every,
-                                               rezone_weight=settings.rezone_weight,
-                                               rezone_size_ratio=settings.rezone_size_ratio,
-                                               rezone_sweeps=settings.rezone_sweeps),
+                                               **settings.rezone_numerics()),
                              contacts=[self.contact])
 
     @property

@@ -38,9 +38,9 @@ from soilpen.analysis.forces import (
     peak_force,
     quasistationary_force,
 )
-from soilpen.config import StrictModel
 from soilpen.errors import MeshFailureError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
     record_time_step,
@@ -56,7 +56,7 @@ from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_thre
 Progress = Callable[[float, str], None]
 
 
-class ReversedSettings(StrictModel):
+class ReversedSettings(RezoneOptions):
     """Settings of a reversed-experiment run. SI units; every field carries its unit.
 
     Attributes
@@ -92,12 +92,7 @@ class ReversedSettings(StrictModel):
     max_cycles : int
         The run stops (MeshFailureError) after this many cycles.
     rezone_every, rezone_weight, rezone_size_ratio, rezone_sweeps : int, float, float, int
-        Rezoning (ALE, docs/solver.md "Rezoning (ALE)"): after every ``rezone_every``
-        accepted cycles the nodes of the cells whose size fell below ``rezone_size_ratio`` of
-        their initial size (and of the ring of cells around them) move ``rezone_weight`` of the
-        way towards a smoothed grid (``rezone_sweeps`` sweeps of the Winslow smoother), and the
-        cells are remapped onto it. ``rezone_every = 0`` (default): a pure Lagrangian grid,
-        the paper's method.
+        Rezoning (ALE): :class:`soilpen.scenarios._rezone.RezoneOptions`.
     min_dt_ratio : float
         The run stops (MeshFailureError, "time step collapsed") when an accepted time step is
         shorter than this fraction of the initial CFL step: cells crushed at the head's rim
@@ -126,9 +121,8 @@ class ReversedSettings(StrictModel):
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
-    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "rezone_every")
-    omitted_while_off: ClassVar[dict[str, tuple[str, ...]]] = {
-        "rezone_every": ("rezone_weight", "rezone_size_ratio", "rezone_sweeps")}
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",
+                                                      *RezoneOptions.omitted_at_default)
     final_depth_ratio: float = Field(default=1.5, gt=0.0, le=20.0)
     wall_force_threshold: float = Field(default=0.02, gt=0.0, lt=1.0)
     snapshot_depth_ratios: tuple[float, ...] = ()
@@ -137,10 +131,6 @@ class ReversedSettings(StrictModel):
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
-    rezone_every: int = Field(default=0, ge=0, le=1000)
-    rezone_weight: float = Field(default=1.0, gt=0.0, le=1.0)
-    rezone_size_ratio: float = Field(default=0.5, gt=0.0)
-    rezone_sweeps: int = Field(default=30, ge=1, le=1000)
     force_window_depth_ratio: tuple[float, float] | None = None
 
     @field_validator("soil")
@@ -222,10 +212,7 @@ class ReversedRun:
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
                                                second_order=settings.second_order,
-                                               rezone_every=settings.rezone_every,
-                                               rezone_weight=settings.rezone_weight,
-                                               rezone_size_ratio=settings.rezone_size_ratio,
-                                               rezone_sweeps=settings.rezone_sweeps),
+                                               **settings.rezone_numerics()),
                              contacts=[self.contact])
 
     @property

@@ -102,9 +102,10 @@ BC_SLIP = 1
 BC_FIXED = 2
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _quad_geometry(r0, r1, r2, r3, z0, z1, z2, z3, axisymmetric):
-    """(area [m^2], volume per radian [m^3] (or the area if planar), centre r, centre z [m],
-    size [m]) of the quadrilateral 0-1-2-3 (counter-clockwise); see :func:`cell_geometry`."""
+def _quad_area_volume(r0, r1, r2, r3, z0, z1, z2, z3, axisymmetric):
+    """(signed area [m^2], signed volume per radian [m^3], or the area if planar) of the
+    quadrilateral 0-1-2-3, positive counter-clockwise: the exact r-weighted polygon integral
+    of :func:`cell_geometry` (also the remap's swept volumes, soilpen.solver.rezone)."""
     x01 = r0 * z1 - r1 * z0
     x12 = r1 * z2 - r2 * z1
     x23 = r2 * z3 - r3 * z2
@@ -114,6 +115,14 @@ def _quad_geometry(r0, r1, r2, r3, z0, z1, z2, z3, axisymmetric):
         vol = ((r0 + r1) * x01 + (r1 + r2) * x12 + (r2 + r3) * x23 + (r3 + r0) * x30) / 6.0
     else:
         vol = a
+    return a, vol
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _quad_geometry(r0, r1, r2, r3, z0, z1, z2, z3, axisymmetric):
+    """(area [m^2], volume per radian [m^3] (or the area if planar), centre r, centre z [m],
+    size [m]) of the quadrilateral 0-1-2-3 (counter-clockwise); see :func:`cell_geometry`."""
+    a, vol = _quad_area_volume(r0, r1, r2, r3, z0, z1, z2, z3, axisymmetric)
     cr = 0.25 * (r0 + r1 + r2 + r3)
     cz = 0.25 * (z0 + z1 + z2 + z3)
     # smallest edge, and area / longest diagonal (small for sheared or flattened cells)

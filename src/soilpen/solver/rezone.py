@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from soilpen.soil.kernels import update_max_density
-from soilpen.solver.kernels import _ROW_JIT, _U, _U1, _slopes
+from soilpen.solver.kernels import _ROW_JIT, _U, _U1, _quad_area_volume, _slopes
 
 NODE_FIXED = 0
 NODE_FREE = 1
@@ -299,17 +299,10 @@ def relax_nodes(ni, nj, r, z, kind, corr_r, corr_z, weight, max_move, sweeps, tm
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _swept_volume(ra0, za0, ra1, za1, rb1, zb1, rb0, zb0, axisymmetric):
-    """Signed r-weighted integral of the quadrilateral a0-a1-b1-b0 [m^3 per radian] (its area if
-    planar): the volume a face a-b (counter-clockwise in its cell) sweeps into that cell as
-    a moves a0 -> a1 and b moves b0 -> b1; the same polygon formula as the cells' volumes."""
-    x01 = ra0 * za1 - ra1 * za0
-    x12 = ra1 * zb1 - rb1 * za1
-    x23 = rb1 * zb0 - rb0 * zb1
-    x30 = rb0 * za0 - ra0 * zb0
-    if axisymmetric:
-        return ((ra0 + ra1) * x01 + (ra1 + rb1) * x12 + (rb1 + rb0) * x23
-                + (rb0 + ra0) * x30) / 6.0
-    return 0.5 * (x01 + x12 + x23 + x30)
+    """Signed volume [m^3 per radian] (area if planar) of the quadrilateral a0-a1-b1-b0: the
+    volume a face a-b (counter-clockwise in its cell) sweeps into that cell as a moves
+    a0 -> a1 and b moves b0 -> b1; the cells' own polygon integral."""
+    return _quad_area_volume(ra0, ra1, rb1, rb0, za0, za1, zb1, zb0, axisymmetric)[1]
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -322,14 +322,11 @@ class Solver:
         self._dt_est: float | None = None
         self._dt_est_cell = -1
         self._blocks = self.row_blocks()
-        self._size0 = self.geometry.size.copy()
-        # rezoning (ALE): accepted rezones, the node kinds and the Winslow correction of the
-        # initial grid (made at the first rezone: contacts may be added after construction)
+        # rezoning (ALE): the accepted rezones; the node kinds, the initial cell sizes, the
+        # Winslow correction of the initial grid and the scratch are made at the first rezone
+        # (contacts may be added after construction)
         self.rezones = 0
         self._rezone_kind: np.ndarray | None = None
-        self._winslow_corr: tuple[np.ndarray, np.ndarray] | None = None
-        self._mass_new = np.zeros(n) if self.numerics.rezone_every > 0 else None
-        self._remap_acc = np.zeros((n, 10)) if self.numerics.rezone_every > 0 else None
 
     # -- helpers -----------------------------------------------------------------------
     def _geometry(self, r: np.ndarray, z: np.ndarray, geo: Geometry) -> None:
@@ -532,8 +529,13 @@ class Solver:
         rez.winslow_positions(g.ni, g.nj, r0, z0, kind, zero, zero, w_r, w_z)
         self._winslow_corr = (w_r - r0, w_z - z0)
         self._rezone_kind = kind
+        initial = Geometry.empty(g.n_cells)
+        self._geometry(r0, z0, initial)
+        self._size0 = initial.size
         self._rezone_flags = np.zeros(g.n_cells, dtype=np.int8)
         self._rezone_w = np.zeros(g.n_nodes)
+        self._mass_new = np.zeros(g.n_cells)
+        self._remap_acc = np.zeros((g.n_cells, 10))
 
     def rezone(self) -> bool:
         """Move the interior nodes towards a smoother grid and remap the cells onto it
@@ -541,9 +543,6 @@ class Solver:
         would have a cell that is not valid (the rezone is then skipped: the state is kept)."""
         if self._rezone_kind is None:
             self._rezone_setup()
-        if self._mass_new is None:
-            self._mass_new = np.zeros(self.grid.n_cells)
-            self._remap_acc = np.zeros((self.grid.n_cells, 10))
         g = self.grid
         num = self.numerics
         nodes = self.nodes
