@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 import soilpen
 from soilpen import cli
 from soilpen.config import StrictModel, load_model
-from soilpen.errors import ConfigError, SimulationError, SoilpenError
+from soilpen.errors import ConfigError, RunInterruptedError, SimulationError, SoilpenError
 
 runner = CliRunner()
 
@@ -179,6 +179,18 @@ def test_keyboard_interrupt_exits_130(monkeypatch, tmp_path):
     result = runner.invoke(cli.app, ["plane-impact", "--velocity", "300", "--out", str(tmp_path)])
     assert result.exit_code == 130
     assert "interrupted" in result.stderr
+
+
+def test_interrupted_run_exits_130_with_where_it_stopped(monkeypatch, tmp_path):
+    recorder = Recorder(error=RunInterruptedError("interrupted by the user at t = 1e-5 s, "
+                                                  "H/d = 0.420, cycle 77"))
+    monkeypatch.setattr(cli, "_api", recorder.api)
+    monkeypatch.delenv("SOILPEN_DEBUG", raising=False)
+    result = runner.invoke(cli.app, ["plane-impact", "--velocity", "300", "--out", str(tmp_path)])
+    assert result.exit_code == 130
+    assert "interrupted: interrupted by the user at t = 1e-5 s, H/d = 0.420, cycle 77" in (
+        result.stderr)
+    assert "error:" not in result.stderr
 
 
 def test_unexpected_exception_is_an_internal_error(monkeypatch, tmp_path):

@@ -16,7 +16,7 @@ import pytest
 from typer.testing import CliRunner
 
 from soilpen.config import validate_model
-from soilpen.errors import ConfigError, MeshFailureError
+from soilpen.errors import ConfigError, MeshFailureError, RunInterruptedError
 from soilpen.io.results import read_history, read_summary
 from soilpen.scenarios import get_scenario
 from soilpen.scenarios.inertia import InertiaSettings, nonstationary_stage, run_inertia
@@ -295,6 +295,32 @@ def test_mesh_failure_keeps_partial_results(tmp_path, monkeypatch):
     ds = read_history(tmp_path / "f" / "history.nc")
     assert ds.sizes["time_s"] == 21  # t = 0 and the 20 good cycles
     assert read_summary(tmp_path / "f")["results"]["stopped_reason"] == "mesh_failure"
+
+
+def test_ctrl_c_stops_between_cycles_with_the_record_written(tmp_path, monkeypatch):
+    """Ctrl-C in the middle of a cycle is taken at the next cycle boundary: the record has
+    every finished cycle, the summary says "interrupted", then RunInterruptedError."""
+    import signal
+
+    from soilpen.solver.stepper import Solver
+
+    step = Solver.step
+
+    def interrupted(self, dt_max=math.inf):
+        info = step(self, dt_max)
+        if self.cycle == 20:
+            signal.raise_signal(signal.SIGINT)  # arrives inside the cycle
+        return info
+
+    monkeypatch.setattr(Solver, "step", interrupted)
+    with pytest.raises(RunInterruptedError, match=r"interrupted by the user .* cycle 20"):
+        inertia(0.1, tmp_path / "i", cells_per_radius=2)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    res = read_summary(tmp_path / "i")["results"]
+    assert res["stopped_reason"] == "interrupted" and not res["completed"]
+    ds = read_history(tmp_path / "i" / "history.nc")
+    assert ds.sizes["time_s"] == 21  # t = 0 and the 20 finished cycles
+    assert (tmp_path / "i" / "last_good_state.vtu").is_file()
 
 
 def test_figures_from_result_files(runs, tmp_path):

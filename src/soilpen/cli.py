@@ -3,7 +3,9 @@
 Each command parses its options, calls one API function (imported only when the command runs,
 through :func:`_api`, so ``soilpen --help`` stays fast and tests can substitute it) and prints
 a short table. Errors of soilpen (:class:`soilpen.errors.SoilpenError`) become one red line
-``error: <message>`` on stderr and exit code 2; Ctrl-C prints ``interrupted`` and exits 130;
+``error: <message>`` on stderr and exit code 2; Ctrl-C prints ``interrupted`` and exits 130
+(a reversed or penetration run stops between two cycles and first writes its record up to then,
+:mod:`soilpen.scenarios._interrupt`);
 any other exception is reported as an internal error with exit code 1. ``SOILPEN_DEBUG=1``
 re-raises instead, to show the traceback.
 
@@ -46,7 +48,7 @@ from rich.table import Table
 from rich.text import Text
 
 import soilpen
-from soilpen.errors import ConfigError, SimulationError, SoilpenError
+from soilpen.errors import ConfigError, RunInterruptedError, SimulationError, SoilpenError
 from soilpen.progress_lines import ProgressLines
 
 __all__ = ["app", "main"]
@@ -123,6 +125,12 @@ def _errors_to_exit() -> Iterator[None]:
         yield
     except typer.Exit:
         raise
+    except RunInterruptedError as exc:  # a run stopped between cycles and wrote its record
+        if _debug():
+            raise
+        _stderr().print(Text(f"interrupted: {' '.join(str(exc).split())}", style="red"),
+                        soft_wrap=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     except SoilpenError as exc:
         if _debug():
             raise

@@ -30,3 +30,8 @@ class SimulationError(SoilpenError, RuntimeError):
 
 class MeshFailureError(SimulationError):
     """A cell inverted (non-positive volume) or a state became NaN; the last good state is kept."""
+
+
+class RunInterruptedError(SimulationError):
+    """The user interrupted a run (Ctrl-C). It stopped between two cycles, and its result
+    folder holds the history up to then and a summary with ``completed = false``."""

@@ -84,6 +84,14 @@ RunStream = Callable[[list[tuple[Any, dict[str, Any]]],
 
 # --------------------------------------------------------------------------- forward model
 
+#: Time-step floor of the identification's runs (ReversedSettings.min_dt_ratio): a trial
+#: yield curve that crushes a cell at the head's rim is read from its record up to the stop
+#: (docs/identification.md, "Runs, cache, resume, concurrency"), so letting it crawl on below
+#: 1/100 of the initial step would cost time and give nothing; it also keeps the digests, and
+#: so the caches, of the runs made before the scenario's default became 0.001.
+IDENTIFICATION_MIN_DT_RATIO = 0.01
+
+
 def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m: float = 0.02,
                       head: str = "flat", friction: float = 0.3,
                       container_diameter_ratio: float | None = None,
@@ -147,7 +155,7 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
     return {"head": head, "diameter_m": d, "velocity_m_s": v, "friction": float(friction),
             "container_diameter_m": ratio * d, "container_length_m": ratio * d,
             "cells_per_radius": int(cells_per_radius), "final_depth_ratio": depth,
-            "grading": float(grading)}
+            "grading": float(grading), "min_dt_ratio": IDENTIFICATION_MIN_DT_RATIO}
 
 
 def reversed_spec(base_settings: Mapping[str, Any], material: GrigoryanSoil,

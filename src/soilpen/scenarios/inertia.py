@@ -32,7 +32,9 @@ The run stops, and the summary says why (``stopped_reason``):
   cell actually inverts); the summary names the cell that limits the step;
 * ``"mesh_failure"``: a cell inverted (a pure Lagrangian grid tangles near the head): the
   history up to the last good state and a snapshot of it are written, the summary says where
-  and when, and the run returns normally (the partial result is the result).
+  and when, and the run returns normally (the partial result is the result);
+* ``"interrupted"``: the user pressed Ctrl-C; the run stops between two cycles, writes the
+  same files as after a mesh failure, then raises :class:`soilpen.errors.RunInterruptedError`.
 
 Quasistationary information. The summary gives the peak force and where it occurred. When a
 quasistationary resistance curve ``F_qs(V)`` (e.g. the plateau forces of reversed runs) is given
@@ -57,8 +59,9 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from soilpen.analysis.forces import PAPER_SOUND_SPEED_M_S, peak_force
-from soilpen.errors import ConfigError, MeshFailureError
+from soilpen.errors import ConfigError, MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._interrupt import cycle_interrupt
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -85,7 +88,7 @@ Progress = Callable[[float, str], None]
 
 #: Values of ``stopped_reason`` in the summary (module docstring).
 STOP_REASONS = ("stopped", "max_depth", "end_time", "max_cycles", "time_step_collapse",
-                "mesh_failure")
+                "mesh_failure", "interrupted")
 
 
 class InertiaSettings(RezoneOptions):
@@ -472,51 +475,59 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
     dt_floor = settings.min_dt_ratio * s.stable_dt()
     collapse: dict[str, Any] | None = None
     wall0 = time.perf_counter()
-    failure: MeshFailureError | None = None
+    failure: SimulationError | None = None
     reason = ""
     last_report = [0.0]
-    try:
-        while True:
-            if run.velocity_m_s <= settings.stop_velocity_ratio * v0:
-                reason = "stopped"
-                break
-            if run.depth_m >= final_depth:
-                reason = "max_depth"
-                break
-            if s.time_s >= end_time * (1.0 - 1e-12):
-                reason = "end_time"
-                break
-            if s.cycle >= settings.max_cycles:
-                reason = "max_cycles"
-                break
-            dt_max = end_time - s.time_s
-            info = s.step(dt_max)
-            c.advance_body(info.dt_s)
-            record(c.forces_N())
-            if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
-                reason = "time_step_collapse"
-                cell = s.time_step_limit()[1]
-                i, j = run.grid.cell_ij(cell)
-                collapse = {"dt_s": info.dt_s, "dt_floor_s": dt_floor, "cell": [i, j],
-                            "centre_m": [float(s.geometry.centre_r[cell]),
-                                         float(s.geometry.centre_z[cell])],
-                            "time_s": s.time_s, "cycle": s.cycle}
-                break
-            ratio = run.depth_m / d
-            while snapshots and ratio >= snapshots[0] - 1e-9 and out is not None:
-                name = f"snapshot_H{snapshots.pop(0):.2f}d.vtu"
-                run.snapshot(out / name)
-                snap_paths.append(name)
-            if progress is not None:
-                frac = max(ratio / settings.final_depth_ratio,
-                           (1.0 - run.velocity_m_s / v0) / (1.0 - settings.stop_velocity_ratio))
-                if frac - last_report[0] >= 0.01:
-                    last_report[0] = frac
-                    progress(min(frac, 1.0),
-                             f"H/d = {ratio:.2f}, V = {run.velocity_m_s:.1f} m/s")
-    except MeshFailureError as exc:
-        failure = exc
-        reason = "mesh_failure"
+    with cycle_interrupt() as interrupt:
+        try:
+            while True:
+                if interrupt.requested:
+                    reason = "interrupted"
+                    failure = RunInterruptedError(
+                        f"interrupted by the user at t = {s.time_s:.6e} s, H/d = "
+                        f"{run.depth_m / d:.3f}, V = {run.velocity_m_s:.2f} m/s, cycle "
+                        f"{s.cycle}", cycle=s.cycle, time_s=s.time_s)
+                    break
+                if run.velocity_m_s <= settings.stop_velocity_ratio * v0:
+                    reason = "stopped"
+                    break
+                if run.depth_m >= final_depth:
+                    reason = "max_depth"
+                    break
+                if s.time_s >= end_time * (1.0 - 1e-12):
+                    reason = "end_time"
+                    break
+                if s.cycle >= settings.max_cycles:
+                    reason = "max_cycles"
+                    break
+                dt_max = end_time - s.time_s
+                info = s.step(dt_max)
+                c.advance_body(info.dt_s)
+                record(c.forces_N())
+                if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
+                    reason = "time_step_collapse"
+                    cell = s.time_step_limit()[1]
+                    i, j = run.grid.cell_ij(cell)
+                    collapse = {"dt_s": info.dt_s, "dt_floor_s": dt_floor, "cell": [i, j],
+                                "centre_m": [float(s.geometry.centre_r[cell]),
+                                             float(s.geometry.centre_z[cell])],
+                                "time_s": s.time_s, "cycle": s.cycle}
+                    break
+                ratio = run.depth_m / d
+                while snapshots and ratio >= snapshots[0] - 1e-9 and out is not None:
+                    name = f"snapshot_H{snapshots.pop(0):.2f}d.vtu"
+                    run.snapshot(out / name)
+                    snap_paths.append(name)
+                if progress is not None:
+                    frac = max(ratio / settings.final_depth_ratio,
+                               (1.0 - run.velocity_m_s / v0) / (1.0 - settings.stop_velocity_ratio))
+                    if frac - last_report[0] >= 0.01:
+                        last_report[0] = frac
+                        progress(min(frac, 1.0),
+                                 f"H/d = {ratio:.2f}, V = {run.velocity_m_s:.1f} m/s")
+        except MeshFailureError as exc:
+            failure = exc
+            reason = "mesh_failure"
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(1.0, f"done: {reason}")
@@ -531,12 +542,14 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
         if failure is not None or collapse is not None:
             run.snapshot(out / "last_good_state.vtu")
         res.write_summary(out, results, inputs)
+    if isinstance(failure, RunInterruptedError):
+        raise failure
     return results
 
 
 def summarize(run: InertiaRun, series: dict[str, list[float]], wall_hit_time_s: float,
               wall_hit_depth_m: float, wall_time_s: float, reason: str,
-              failure: MeshFailureError | None) -> dict[str, Any]:
+              failure: SimulationError | None) -> dict[str, Any]:
     """The key numbers of a penetration by inertia from its recorded history."""
     settings = run.settings
     s = run.solver

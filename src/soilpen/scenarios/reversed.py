@@ -38,8 +38,9 @@ from soilpen.analysis.forces import (
     peak_force,
     quasistationary_force,
 )
-from soilpen.errors import MeshFailureError
+from soilpen.errors import MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
+from soilpen.scenarios._interrupt import cycle_interrupt
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -96,7 +97,11 @@ class ReversedSettings(RezoneOptions):
     min_dt_ratio : float
         The run stops (MeshFailureError, "time step collapsed") when an accepted time step is
         shorter than this fraction of the initial CFL step: cells crushed at the head's rim
-        would otherwise let a run crawl for hours (0 disables the check).
+        would otherwise let a run crawl for hours (0 disables the check). The default, 0.001,
+        lets every graded m = 40 run of the robustness sweep reach H/d 1.5; at 0.01 (the
+        default before 2026-12-18, and still the identification's, whose trial runs are read
+        from their record when they stop: docs/identification.md) two of them stopped short,
+        at H/d 1.40 and 1.499 (docs/reversed.md, "When a run cannot go on").
     force_window_depth_ratio : (float, float), optional
         A fixed window (start, end) in H/d over which the summary also gives the mean force
         ``window_force_N`` and face pressure ``window_face_pressure_Pa``, besides the plateau
@@ -130,7 +135,7 @@ class ReversedSettings(RezoneOptions):
     second_order: bool = True
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
-    min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
+    min_dt_ratio: float = Field(default=0.001, ge=0.0, lt=1.0)
     force_window_depth_ratio: tuple[float, float] | None = None
 
     @field_validator("soil")
@@ -347,42 +352,49 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
 
     record()
     wall0 = time.perf_counter()
-    failure: MeshFailureError | None = None
+    failure: SimulationError | None = None
     last_report = [0.0]
     dt_floor = settings.min_dt_ratio * s.stable_dt()
-    try:
-        while s.time_s < end_time * (1.0 - 1e-12):
-            if s.cycle >= settings.max_cycles:
-                raise MeshFailureError(f"more than {settings.max_cycles} cycles before H/d = "
-                                       f"{settings.final_depth_ratio}", cycle=s.cycle,
-                                       time_s=s.time_s)
-            dt_max = end_time - s.time_s
-            info = s.step(dt_max)
-            run.contact.tip_z_m += v * info.dt_s
-            record()
-            if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
-                cell = s.time_step_limit()[1]
-                i, j = run.grid.cell_ij(cell)
-                r_c, z_c = float(s.geometry.centre_r[cell]), float(s.geometry.centre_z[cell])
-                raise MeshFailureError(
-                    f"time step collapsed to {info.dt_s:.3e} s (below {settings.min_dt_ratio} "
-                    f"of the initial {dt_floor / settings.min_dt_ratio:.3e} s) at "
-                    f"t = {s.time_s:.6e} s, H/d = {run.depth_m / d:.3f}, cycle {s.cycle}: "
-                    f"cell (i={i}, j={j}) near r = {r_c:.4e} m, z = {z_c:.4e} m is crushed",
-                    cycle=s.cycle, time_s=s.time_s, cell=(i, j), position_m=(r_c, z_c))
-            ratio = run.depth_m / d
-            while snapshots and ratio >= snapshots[0] - 1e-9 and out is not None:
-                name = f"snapshot_H{snapshots.pop(0):.2f}d.vtu"
-                run.snapshot(out / name)
-                snap_paths.append(name)
-            if progress is not None and ratio - last_report[0] >= 0.01:
-                last_report[0] = ratio
-                progress(min(ratio / settings.final_depth_ratio, 1.0), f"H/d = {ratio:.2f}")
-    except MeshFailureError as exc:
-        failure = exc
+    with cycle_interrupt() as interrupt:
+        try:
+            while s.time_s < end_time * (1.0 - 1e-12):
+                if interrupt.requested:
+                    raise RunInterruptedError(
+                        f"interrupted by the user at t = {s.time_s:.6e} s, H/d = "
+                        f"{run.depth_m / d:.3f}, cycle {s.cycle}", cycle=s.cycle,
+                        time_s=s.time_s)
+                if s.cycle >= settings.max_cycles:
+                    raise MeshFailureError(f"more than {settings.max_cycles} cycles before H/d = "
+                                           f"{settings.final_depth_ratio}", cycle=s.cycle,
+                                           time_s=s.time_s)
+                dt_max = end_time - s.time_s
+                info = s.step(dt_max)
+                run.contact.tip_z_m += v * info.dt_s
+                record()
+                if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
+                    cell = s.time_step_limit()[1]
+                    i, j = run.grid.cell_ij(cell)
+                    r_c, z_c = float(s.geometry.centre_r[cell]), float(s.geometry.centre_z[cell])
+                    raise MeshFailureError(
+                        f"time step collapsed to {info.dt_s:.3e} s (below {settings.min_dt_ratio} "
+                        f"of the initial {dt_floor / settings.min_dt_ratio:.3e} s) at "
+                        f"t = {s.time_s:.6e} s, H/d = {run.depth_m / d:.3f}, cycle {s.cycle}: "
+                        f"cell (i={i}, j={j}) near r = {r_c:.4e} m, z = {z_c:.4e} m is crushed",
+                        cycle=s.cycle, time_s=s.time_s, cell=(i, j), position_m=(r_c, z_c))
+                ratio = run.depth_m / d
+                while snapshots and ratio >= snapshots[0] - 1e-9 and out is not None:
+                    name = f"snapshot_H{snapshots.pop(0):.2f}d.vtu"
+                    run.snapshot(out / name)
+                    snap_paths.append(name)
+                if progress is not None and ratio - last_report[0] >= 0.01:
+                    last_report[0] = ratio
+                    progress(min(ratio / settings.final_depth_ratio, 1.0), f"H/d = {ratio:.2f}")
+        except (MeshFailureError, RunInterruptedError) as exc:
+            failure = exc
     wall = time.perf_counter() - wall0
     if progress is not None:
-        progress(1.0, "done" if failure is None else "stopped: mesh failure")
+        progress(1.0, "done" if failure is None else "stopped: " + (
+            "interrupted" if isinstance(failure, RunInterruptedError) else "mesh failure"))
     results = summarize(run, series, wall_hit_time[0], wall, failure)
     if snap_paths:
         results["snapshots"] = snap_paths
@@ -399,7 +411,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
 
 
 def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s: float,
-              wall_time_s: float, failure: MeshFailureError | None) -> dict[str, Any]:
+              wall_time_s: float, failure: SimulationError | None) -> dict[str, Any]:
     """The paper's numbers from the recorded history of a reversed run."""
     settings = run.settings
     s = run.solver
