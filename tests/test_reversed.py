@@ -508,3 +508,19 @@ def test_ctrl_c_stops_between_cycles_and_writes_the_record(tmp_path):
     assert 0.3 * 0.3 * D < depth[-1] < 0.3 * D
     assert res["max_depth_ratio_reached"] == pytest.approx(depth[-1] / D)
     assert (tmp_path / "run" / "last_good_state.vtu").is_file()
+
+
+def test_cli_interrupted_run_exits_130_and_names_its_folder(tmp_path, monkeypatch):
+    def interrupted(settings, out, progress):
+        raise RunInterruptedError("interrupted by the user at t = 1e-05 s, H/d = 0.263, "
+                                  "cycle 631", cycle=631, time_s=1e-5)
+
+    api = cli._api
+    monkeypatch.setattr(cli, "_api", lambda module, name: interrupted
+                        if name == "run_reversed" else api(module, name))
+    monkeypatch.delenv("SOILPEN_DEBUG", raising=False)
+    result = runner.invoke(cli.app, ["reversed", "--velocity", "335", "--out",
+                                     str(tmp_path / "r")])
+    assert result.exit_code == 130
+    assert ("interrupted: interrupted by the user at t = 1e-05 s, H/d = 0.263, cycle 631; "
+            f"partial results in {tmp_path / 'r'}") in " ".join(result.stderr.split())

@@ -544,7 +544,8 @@ def reversed_cmd(
             try:
                 results = run(settings, out, progress)
             except SimulationError as exc:
-                raise SimulationError(f"{exc}; partial results in {out}") from exc
+                # the same kind, so that an interruption still exits 130
+                raise type(exc)(f"{exc}; partial results in {out}") from exc
         _print_table(f"reversed experiment: {settings.head} head at {velocity:g} m/s, "
                      f"m = {settings.cells_per_radius}",
                      {k: results[k] for k in _REVERSED_TABLE if k in results})
