@@ -419,6 +419,17 @@ def test_cli_rezoning_option_reaches_the_run_and_its_digest(tmp_path):
     assert "rezone-every" in bad.output
 
 
+def test_cli_time_step_floor_reaches_the_run(tmp_path):
+    out = tmp_path / "run"
+    result = runner.invoke(cli.app, ["reversed", *TINY, "--min-dt-ratio",
+                                     "0.999", "--out", str(out)])
+    assert result.exit_code == 2
+    message = " ".join(result.stderr.split())
+    assert "time step collapsed" in message and "a lower min_dt_ratio" in message
+    assert json.loads((out / "summary.json").read_text())["inputs"]["settings"][
+        "min_dt_ratio"] == 0.999
+
+
 @pytest.mark.parametrize(("args", "field"), [
     (["--head", "square"], "head"),
     (["--velocity", "0"], "velocity_m_s"),
@@ -429,6 +440,7 @@ def test_cli_rezoning_option_reaches_the_run_and_its_digest(tmp_path):
     (["--friction", "-0.1"], "friction"),
     (["--snapshots", "0.5,x"], "--snapshots"),
     (["--grading", "0.9"], "grading"),
+    (["--min-dt-ratio", "1.5"], "min_dt_ratio"),
 ])
 def test_bad_input_is_one_line_exit_2_before_any_computation(tmp_path, monkeypatch, args,
                                                              field):

@@ -453,6 +453,11 @@ _RezoneOpt = Annotated[int | None, typer.Option("--rezone-every", min=0, help="R
                                                  "this many cycles (default 0: a pure "
                                                  "Lagrangian grid, as in the paper; 5: "
                                                  "docs/solver.md, 'Rezoning (ALE)').")]
+_MinDtOpt = Annotated[float | None, typer.Option("--min-dt-ratio", help="Stop when a time "
+                                                 "step falls below this fraction of the "
+                                                 "initial one, 0 <= r < 1 (default 0.001 for "
+                                                 "reversed and convergence, 0.01 for "
+                                                 "penetrate; 0: never).")]
 
 # Key results of one reversed run, in the order the table shows them.
 _REVERSED_TABLE = (
@@ -524,6 +529,7 @@ def reversed_cmd(
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
     rezone_every: _RezoneOpt = None,
+    min_dt_ratio: _MinDtOpt = None,
 ) -> None:
     """Reversed experiment: the rigid head at constant --velocity into soil in a rigid container.
 
@@ -538,7 +544,7 @@ def reversed_cmd(
             soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
             container_length_m=container_length, final_depth_ratio=final_depth,
             snapshots=snapshots, threads=threads, cfl=cfl, grading=grading,
-            rezone_every=rezone_every)
+            rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         run = _api("soilpen.scenarios.reversed", "run_reversed")
         with progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress:
             try:
@@ -577,6 +583,7 @@ def convergence_cmd(
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
     rezone_every: _RezoneOpt = None,
+    min_dt_ratio: _MinDtOpt = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address "
                                                   "(default: a local cluster; 'synchronous': "
                                                   "in this process).")] = None,
@@ -592,7 +599,7 @@ def convergence_cmd(
             crh=crh, friction=friction, soil=soil, yield_form=yield_form,
             container_diameter_m=container_diameter, container_length_m=container_length,
             final_depth_ratio=final_depth, snapshots=snapshots, threads=threads, cfl=cfl,
-            grading=grading, rezone_every=rezone_every)
+            grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         run = _api("soilpen.scenarios.convergence", "run_convergence")
         with progress_bar(f"grid series {','.join(map(str, grids))}") as progress:
             results = run(settings, grids, out, progress, scheduler)
@@ -662,6 +669,7 @@ def penetrate_cmd(
     cfl: _CflOpt = None,
     grading: _GradingOpt = None,
     rezone_every: _RezoneOpt = None,
+    min_dt_ratio: _MinDtOpt = None,
 ) -> None:
     """Penetration by inertia: a rigid body of --mass hits a soil half-space at --velocity.
 
@@ -676,7 +684,8 @@ def penetrate_cmd(
                        friction=friction, soil=soil, yield_form=yield_form,
                        domain_radius_ratio=domain_radius, domain_depth_ratio=domain_depth,
                        final_depth_ratio=final_depth, stop_velocity_ratio=stop_velocity,
-                       threads=threads, cfl=cfl, grading=grading, rezone_every=rezone_every)
+                       threads=threads, cfl=cfl, grading=grading, rezone_every=rezone_every,
+                       min_dt_ratio=min_dt_ratio)
         if snapshots is not None:
             given["snapshot_depth_ratios"] = _parse_ratios(snapshots, "--snapshots")
         settings = _make_settings(settings_cls, given)

@@ -379,7 +379,8 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
                         f"time step collapsed to {info.dt_s:.3e} s (below {settings.min_dt_ratio} "
                         f"of the initial {dt_floor / settings.min_dt_ratio:.3e} s) at "
                         f"t = {s.time_s:.6e} s, H/d = {run.depth_m / d:.3f}, cycle {s.cycle}: "
-                        f"cell (i={i}, j={j}) near r = {r_c:.4e} m, z = {z_c:.4e} m is crushed",
+                        f"cell (i={i}, j={j}) near r = {r_c:.4e} m, z = {z_c:.4e} m is "
+                        f"crushed (a lower min_dt_ratio lets the run go on, more slowly)",
                         cycle=s.cycle, time_s=s.time_s, cell=(i, j), position_m=(r_c, z_c))
                 ratio = run.depth_m / d
                 while snapshots and ratio >= snapshots[0] - 1e-9 and out is not None:
