@@ -6,7 +6,8 @@ cycles and the wall time, and writes benchmarks/results/robustness_m{m}.json, or
 robustness_m{m}_{heads}.json when --heads is not both (so that two sweeps can run side by side,
 one per core, with --threads 1). ``--grading G`` runs on the graded grid (square cells R/m
 where the head works, docs/reversed.md "Graded grids"; the file name gets ``_graded``) and
-``--min-dt-ratio`` sets the time-step floor of a run (default: the scenario's, 0.01).
+``--min-dt-ratio`` sets the time-step floor of a run (default: the scenario's, 0.001 since
+2026-12-18, 0.01 before); ``--tag T`` appends ``_T`` to the file's name.
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--grading", type=float, default=1.0)
     parser.add_argument("--min-dt-ratio", type=float, default=None)
+    parser.add_argument("--tag", default="", help="appended to the result file's name, so that "
+                        "a sweep of some cases does not replace an earlier one")
     args = parser.parse_args()
     for m in args.m or [10]:
         rows = []
@@ -72,6 +75,8 @@ def main() -> None:
         suffix = "" if args.heads == "flat,hemisphere" else "_" + args.heads.replace(",", "_")
         if args.grading != 1.0:
             suffix += "_graded"
+        if args.tag:
+            suffix += "_" + args.tag
         write_report(f"robustness_m{m}{suffix}.json", {"runs": rows})
 
 
