@@ -21,7 +21,13 @@ from pathlib import Path
 
 import pytest
 
-from soilpen.errors import ConfigError, DataError, MeshFailureError, SimulationError
+from soilpen.errors import (
+    ConfigError,
+    DataError,
+    MeshFailureError,
+    RunInterruptedError,
+    SimulationError,
+)
 from soilpen.identify import WORKER_ENV, RunCache, RunError, rich_run_progress, run_many
 from soilpen.identify.runner import RESULT_FILE, SPEC_FILE, _Eta, run_adaptive
 from soilpen.io.results import input_digest
@@ -179,6 +185,27 @@ def test_resume_after_interruption_runs_only_unfinished(tmp_path):
     # one more call for each unfinished spec: the failed third and the two never started
     assert calls(log) == sorted(["v50", "v100", "v200", "v200", "v300", "v450"])
     assert not (cache_dir / digest / "partial.txt").exists()  # the failed attempt was cleared
+
+
+def interrupted_on_third(spec: dict, run_dir: Path) -> dict:
+    """Works like fake_run except that the user interrupts the third run."""
+    if spec["index"] == 2:
+        raise RunInterruptedError("interrupted by the user at t = 1e-05 s, cycle 9")
+    return fake_run(spec, run_dir)
+
+
+@pytest.mark.parametrize("keep_going", [False, True])
+def test_ctrl_c_in_process_stops_the_series_as_an_interruption(tmp_path, keep_going):
+    """A run stopped by the user is not a failed run: in process the interruption passes
+    through run_many as it is (the CLI then exits 130), even with keep_going, and the runs
+    finished before it are cached."""
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    specs = make_specs(log, [50, 100, 200, 300, 450])
+    with pytest.raises(RunInterruptedError, match="interrupted by the user"):
+        run_many(specs, interrupted_on_third, cache_dir=cache_dir, n_workers=0,
+                 keep_going=keep_going)
+    cache = RunCache(cache_dir)
+    assert [cache.is_finished(s) for s in specs] == [True, True, False, False, False]
 
 
 def test_keep_going_runs_everything_and_lists_failures(tmp_path):

@@ -37,7 +37,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from soilpen.errors import ConfigError, DataError, SimulationError
+from soilpen.errors import ConfigError, DataError, RunInterruptedError, SimulationError
 from soilpen.io.results import (
     atomic_write_text,
     canonical_json,
@@ -357,6 +357,8 @@ def _run_in_process(todo: dict[str, dict[str, Any]], func: Callable, cache: RunC
         running = 1 if i + 1 < len(todo) else 0
         try:
             payload = _execute(func, spec, str(run_dir))
+        except RunInterruptedError:  # the user's Ctrl-C: not a failure of the run
+            raise
         except Exception as exc:  # any failure of the run is reported as a RunError
             book.failed(digest, exc, running if keep_going else 0)
             if not keep_going:
@@ -677,6 +679,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
             run_dir = cache.prepare(spec)
             try:
                 payload = _execute(func, spec, str(run_dir))
+            except RunInterruptedError:  # the user's Ctrl-C: not a failure of the run
+                raise
             except Exception as exc:  # any failure of the run is reported as a RunError
                 book.failed(digest, exc, 0)
                 book.raise_failures()
