@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import os
 
-os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+# the threading layer every soilpen run gets (soilpen.bench): numba's choice, with passive
+# OpenMP waiting; NUMBA_THREADING_LAYER=workqueue in the environment times the other one
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def main() -> None:

@@ -65,3 +65,20 @@ def test_any_number_of_blocks_gives_the_same_state(captured, name):
     # and the kernel did write something: the outputs differ from its inputs
     assert any(not np.array_equal(a, b) for a, b in
                zip(reference, [a for a in args if isinstance(a, np.ndarray)], strict=True))
+
+
+@pytest.mark.parametrize(("given", "expected"), [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_openmp_threads_wait_passively_unless_the_user_says_otherwise(given, expected):
+    """Spinning OpenMP threads (libgomp's default) make a run collapse when another process
+    shares the cores: importing the kernels sets passive waiting, and keeps a user's choice."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    out = subprocess.run([sys.executable, "-c", "import os, soilpen.solver.kernels; "
+                          "print(os.environ['OMP_WAIT_POLICY'])"], env=env, check=True,
+                         capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == expected

@@ -10,8 +10,10 @@ predictor-corrector.
 
 Timing: a warm-up (compilation and the first contact cycles) is excluded; then ``repeats``
 blocks of ``cycles`` cycles each are timed with a wall clock, for each thread count, and the best
-and the median of the blocks are reported. The threading layer defaults to ``workqueue`` (see
-the README), which does not collapse when another process shares the cores.
+and the median of the blocks are reported. The threading layer is the one every soilpen run
+gets: numba's choice (OpenMP here, with ``OMP_WAIT_POLICY=PASSIVE`` set by
+:mod:`soilpen.solver.kernels` unless the user set it, so that it does not collapse when another
+process shares the cores), or ``NUMBA_THREADING_LAYER`` if set; the report names the layer used.
 """
 
 from __future__ import annotations
@@ -49,7 +51,6 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
         ``problem``, and per thread count the best and median ns per cell per cycle and the
         cycles per second, plus the speed-up of each thread count over the first one.
     """
-    os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
     import numba
 
     from soilpen.scenarios.reversed import ReversedRun, ReversedSettings
@@ -75,7 +76,8 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
             "description": "reversed experiment, flat head d = 20 mm at 335 m/s into dry_sand, "
                            "container 5 d x 5 d, square cells",
             "cells_per_radius": m,
-            "threading_layer": os.environ.get("NUMBA_THREADING_LAYER"),
+            "threading_layer": None,  # known after the first parallel kernel
+            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
             "numba_max_threads": available,
             "cycles_per_block": cycles,
             "repeats": repeats,
@@ -112,6 +114,10 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
             "ns_per_cell_cycle_blocks": blocks,
             "cycles_per_second_best": 1e9 / (min(blocks) * n_cells),
         })
+    try:
+        report["problem"]["threading_layer"] = numba.threading_layer()
+    except ValueError:  # no parallel kernel ran (serial kernels only)
+        report["problem"]["threading_layer"] = "none (serial kernels)"
     base = report["results"][0]["ns_per_cell_cycle_best"]
     for r in report["results"]:
         r["speedup_best"] = base / r["ns_per_cell_cycle_best"]
