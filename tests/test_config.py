@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated, Literal
 
 import pydantic
@@ -177,3 +178,14 @@ def test_load_toml_not_utf8(tmp_path):
     path.write_bytes(b"a = 1\nname = '\xe9'\n")
     with pytest.raises(ConfigError, match="line 2: not UTF-8"):
         load_toml(path)
+
+
+@pytest.mark.parametrize("example", sorted(
+    (Path(__file__).resolve().parents[1] / "examples").glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_scenario_file_validates(example):
+    """The scenario files in examples/ are what users copy: each must load and validate."""
+    from soilpen.scenarios import load_config_file, scenario_names
+
+    name, settings = load_config_file(example)
+    assert name in scenario_names()
+    assert settings is not None
