@@ -33,12 +33,16 @@ unstable above about 0.7 on square cells (found by the verification tests: at 0.
 energy grows without bound while the total still balances)."""
 
 #: Grids with fewer cells run the serial kernels whatever the number of numba threads. Each
-#: parallel loop hands its rows to the threading layer's workers (60-75 us per hand-off with
-#: the workqueue layer on the 2-core AMD EPYC), and a cycle has six such loops (kernels.
-#: nodal_fluxes and kernels.advance_cells cut the rows into one block per thread). Whole
-#: reversed runs (flat head, 335 m/s, to H/d = 1.5, one against two threads): 5 000 cells 8.6 s
-#: against 10.6 s; 9 800 cells 34.0 against 30.8 s; 20 000 cells 130 against 96 s.
-PARALLEL_MIN_CELLS = 10_000
+#: parallel loop hands its rows to the threading layer's workers, and a cycle has six such
+#: loops (kernels.nodal_fluxes and kernels.advance_cells cut the rows into one block per
+#: thread). On the workqueue layer a hand-off costs 60-75 us on the 2-core AMD EPYC; whole
+#: reversed runs (flat head, 335 m/s, to H/d = 1.5, one against two threads): 5 000 cells
+#: 8.6 s against 10.6 s; 9 800 cells 34.0 against 30.8 s; 20 000 cells 130 against 96 s: hence
+#: 10 000. On passive OpenMP (the default layer, kernels module) a hand-off costs 11 us, and
+#: two threads are ahead from about 5 000 cells (ns per cell and cycle, best of 4 rounds,
+#: serial against parallel: 9 248 cells, the graded m = 20 grid, 289-309 against 156-181;
+#: 5 000 cells 292-306 against 264-309). Read from numba's configured layer at import.
+PARALLEL_MIN_CELLS = 10_000 if numba.config.THREADING_LAYER == "workqueue" else 5_000
 
 
 @dataclass(frozen=True)
