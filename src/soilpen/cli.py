@@ -691,7 +691,10 @@ def penetrate_cmd(
         settings = _make_settings(settings_cls, given)
         run = _api("soilpen.scenarios.inertia", "run_inertia")
         with progress_bar(f"{mass:g} kg {settings.head} at {velocity:g} m/s") as progress:
-            results = run(settings, out, progress)
+            try:
+                results = run(settings, out, progress)
+            except RunInterruptedError as exc:
+                raise RunInterruptedError(f"{exc}; partial results in {out}") from exc
         _print_table(f"penetration by inertia: {mass:g} kg, {settings.head} head of "
                      f"{settings.diameter_m:g} m at {velocity:g} m/s, "
                      f"m = {settings.cells_per_radius}",
