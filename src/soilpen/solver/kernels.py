@@ -55,12 +55,13 @@ from soilpen.soil.layout import ADIABAT_INTERCEPT, ADIABAT_SLOPE, EOS_GRIGORYAN,
 _INV_SQRT3 = 1.0 / np.sqrt(3.0)
 
 # Threads of the OpenMP layer (numba's when TBB is absent, GNU libgomp) wait passively between
-# parallel regions unless the user says otherwise. Spinning, libgomp's default, makes a run
-# collapse when another process shares the cores; passive waiting was also the fastest choice
-# measured here, faster than the workqueue layer (2 threads, 20 000 cells: 160-195 against
-# 170-410 ns per cell and cycle; a whole m = 20 run 41 against 54 s: docs/solver.md,
-# "Performance"). libgomp reads the variable when numba first loads it, at the first parallel
-# kernel, so setting it here is in time unless the process has used OpenMP already.
+# parallel regions unless the user says otherwise. Spinning, libgomp's default, slows runs that
+# share the cores (two 2-thread runs on 2 cores: medians 902 and 532 ns per cell and cycle
+# against 552 and 382 passive); passive waiting was also the fastest choice measured alone,
+# faster than the workqueue layer (2 threads, 20 000 cells: 160-195 against 170-410 ns; a whole
+# m = 20 run 41 against 54 s: docs/solver.md, "Performance"). libgomp reads the variable when
+# numba first loads it, at the first parallel kernel, so setting it here is in time unless the
+# process has used OpenMP already.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # LLVM's loop vectorizer gives up on a loop whose arrays it cannot prove disjoint with at most
