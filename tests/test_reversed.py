@@ -495,29 +495,34 @@ def test_time_step_collapse_stops_the_run_with_where_and_when(tmp_path):
     assert (tmp_path / "run" / "last_good_state.vtu").is_file()
 
 
-def test_ctrl_c_stops_between_cycles_and_writes_the_record(tmp_path):
-    """The first Ctrl-C (SIGINT) stops the run at the next cycle boundary: the folder holds
-    the history up to then, a summary with completed = false and the last state, and the
-    run raises RunInterruptedError saying where it stopped."""
+def test_ctrl_c_stops_between_cycles_and_writes_the_record(tmp_path, monkeypatch):
+    """The first Ctrl-C (SIGINT), arriving inside a cycle, stops the run at the next cycle
+    boundary: the folder holds the history of every finished cycle, a summary with
+    completed = false and the last state, and the run raises RunInterruptedError saying where
+    it stopped."""
     import signal
 
-    sent = []
+    from soilpen.solver.stepper import Solver
 
-    def progress(fraction, text):
-        if fraction > 0.3 and not sent:  # part-way in, as a user would
-            sent.append(fraction)
-            signal.raise_signal(signal.SIGINT)
+    step = Solver.step
 
-    with pytest.raises(RunInterruptedError, match=r"interrupted by the user at t = .*cycle \d+"):
-        run_reversed(_settings(velocity_m_s=200.0), tmp_path / "run", progress=progress)
+    def interrupted(self, dt_max=math.inf):
+        info = step(self, dt_max)
+        if self.cycle == 20:
+            signal.raise_signal(signal.SIGINT)  # arrives inside the cycle
+        return info
+
+    monkeypatch.setattr(Solver, "step", interrupted)
+    with pytest.raises(RunInterruptedError, match=r"interrupted by the user at t = .*cycle 20"):
+        run_reversed(_settings(velocity_m_s=200.0), tmp_path / "run")
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
     res = read_summary(tmp_path / "run")["results"]
     assert res["completed"] is False
     assert res["failure"].startswith("interrupted by the user")
     hist = read_history(tmp_path / "run" / "history.nc")
+    assert hist.sizes["time_s"] == 21  # t = 0 and the 20 finished cycles
     depth = np.asarray(hist["depth_m"])
-    # stopped within a cycle of the signal, well before the final depth
-    assert 0.3 * 0.3 * D < depth[-1] < 0.3 * D
+    assert 0.0 < depth[-1] < 0.3 * D
     assert res["max_depth_ratio_reached"] == pytest.approx(depth[-1] / D)
     assert (tmp_path / "run" / "last_good_state.vtu").is_file()
 
