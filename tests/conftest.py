@@ -26,3 +26,26 @@ def pytest_configure(config: pytest.Config) -> None:
 def out_dir(tmp_path):
     """A result folder path that does not exist yet (the code under test creates it)."""
     return tmp_path / "out"
+
+
+@pytest.fixture
+def ctrl_c_in_cycle(monkeypatch):
+    """``ctrl_c_in_cycle(n)``: SIGINT arrives inside cycle ``n`` of every solver (after its
+    step, before the scenario's loop goes on), as a user's Ctrl-C would."""
+    import math
+    import signal
+
+    from soilpen.solver.stepper import Solver
+
+    step = Solver.step
+
+    def arm(cycle: int) -> None:
+        def interrupted(self, dt_max=math.inf):
+            info = step(self, dt_max)
+            if self.cycle == cycle:
+                signal.raise_signal(signal.SIGINT)
+            return info
+
+        monkeypatch.setattr(Solver, "step", interrupted)
+
+    return arm

@@ -297,22 +297,12 @@ def test_mesh_failure_keeps_partial_results(tmp_path, monkeypatch):
     assert read_summary(tmp_path / "f")["results"]["stopped_reason"] == "mesh_failure"
 
 
-def test_ctrl_c_stops_between_cycles_with_the_record_written(tmp_path, monkeypatch):
+def test_ctrl_c_stops_between_cycles_with_the_record_written(tmp_path, ctrl_c_in_cycle):
     """Ctrl-C in the middle of a cycle is taken at the next cycle boundary: the record has
     every finished cycle, the summary says "interrupted", then RunInterruptedError."""
     import signal
 
-    from soilpen.solver.stepper import Solver
-
-    step = Solver.step
-
-    def interrupted(self, dt_max=math.inf):
-        info = step(self, dt_max)
-        if self.cycle == 20:
-            signal.raise_signal(signal.SIGINT)  # arrives inside the cycle
-        return info
-
-    monkeypatch.setattr(Solver, "step", interrupted)
+    ctrl_c_in_cycle(20)
     with pytest.raises(RunInterruptedError, match=r"interrupted by the user .* cycle 20"):
         inertia(0.1, tmp_path / "i", cells_per_radius=2)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -495,24 +495,14 @@ def test_time_step_collapse_stops_the_run_with_where_and_when(tmp_path):
     assert (tmp_path / "run" / "last_good_state.vtu").is_file()
 
 
-def test_ctrl_c_stops_between_cycles_and_writes_the_record(tmp_path, monkeypatch):
+def test_ctrl_c_stops_between_cycles_and_writes_the_record(tmp_path, ctrl_c_in_cycle):
     """The first Ctrl-C (SIGINT), arriving inside a cycle, stops the run at the next cycle
     boundary: the folder holds the history of every finished cycle, a summary with
     completed = false and the last state, and the run raises RunInterruptedError saying where
     it stopped."""
     import signal
 
-    from soilpen.solver.stepper import Solver
-
-    step = Solver.step
-
-    def interrupted(self, dt_max=math.inf):
-        info = step(self, dt_max)
-        if self.cycle == 20:
-            signal.raise_signal(signal.SIGINT)  # arrives inside the cycle
-        return info
-
-    monkeypatch.setattr(Solver, "step", interrupted)
+    ctrl_c_in_cycle(20)
     with pytest.raises(RunInterruptedError, match=r"interrupted by the user at t = .*cycle 20"):
         run_reversed(_settings(velocity_m_s=200.0), tmp_path / "run")
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

@@ -149,6 +149,17 @@ def _errors_to_exit() -> Iterator[None]:
         raise typer.Exit(EXIT_INTERNAL) from None
 
 
+@contextlib.contextmanager
+def _naming_partial_results(out: Path, kind: type[SimulationError]) -> Iterator[None]:
+    """A run that stopped early with ``kind`` (it wrote its record up to then) says where
+    that record is; an interruption stays one, so that it still exits 130."""
+    try:
+        yield
+    except kind as exc:
+        again = RunInterruptedError if isinstance(exc, RunInterruptedError) else SimulationError
+        raise again(f"{exc}; partial results in {out}") from exc
+
+
 def _error_line(message: str) -> None:
     # Text, not markup: messages contain brackets ("nodes[2]") that rich would eat.
     # soft_wrap: one line, however narrow the terminal.
@@ -546,12 +557,9 @@ def reversed_cmd(
             snapshots=snapshots, threads=threads, cfl=cfl, grading=grading,
             rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         run = _api("soilpen.scenarios.reversed", "run_reversed")
-        with progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress:
-            try:
-                results = run(settings, out, progress)
-            except SimulationError as exc:
-                # the same kind, so that an interruption still exits 130
-                raise type(exc)(f"{exc}; partial results in {out}") from exc
+        with (progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress,
+              _naming_partial_results(out, SimulationError)):
+            results = run(settings, out, progress)
         _print_table(f"reversed experiment: {settings.head} head at {velocity:g} m/s, "
                      f"m = {settings.cells_per_radius}",
                      {k: results[k] for k in _REVERSED_TABLE if k in results})
@@ -690,11 +698,10 @@ def penetrate_cmd(
             given["snapshot_depth_ratios"] = _parse_ratios(snapshots, "--snapshots")
         settings = _make_settings(settings_cls, given)
         run = _api("soilpen.scenarios.inertia", "run_inertia")
-        with progress_bar(f"{mass:g} kg {settings.head} at {velocity:g} m/s") as progress:
-            try:
-                results = run(settings, out, progress)
-            except RunInterruptedError as exc:
-                raise RunInterruptedError(f"{exc}; partial results in {out}") from exc
+        # a mesh failure is a normal end here (the table says so); an interruption is not
+        with (progress_bar(f"{mass:g} kg {settings.head} at {velocity:g} m/s") as progress,
+              _naming_partial_results(out, RunInterruptedError)):
+            results = run(settings, out, progress)
         _print_table(f"penetration by inertia: {mass:g} kg, {settings.head} head of "
                      f"{settings.diameter_m:g} m at {velocity:g} m/s, "
                      f"m = {settings.cells_per_radius}",

@@ -21,6 +21,8 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from soilpen.errors import RunInterruptedError
+
 
 @dataclass
 class InterruptFlag:
@@ -48,3 +50,13 @@ def cycle_interrupt() -> Iterator[InterruptFlag]:
         yield flag
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def interruption(time_s: float, depth_ratio: float, cycle: int,
+                 detail: str = "") -> RunInterruptedError:
+    """The error a run raises when it stops for the flag: where and when (``detail``, e.g. the
+    body's velocity, is added after the depth)."""
+    extra = f", {detail}" if detail else ""
+    return RunInterruptedError(f"interrupted by the user at t = {time_s:.6e} s, H/d = "
+                               f"{depth_ratio:.3f}{extra}, cycle {cycle}", cycle=cycle,
+                               time_s=time_s)

@@ -61,7 +61,7 @@ from pydantic import Field, field_validator, model_validator
 from soilpen.analysis.forces import PAPER_SOUND_SPEED_M_S, peak_force
 from soilpen.errors import ConfigError, MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
-from soilpen.scenarios._interrupt import cycle_interrupt
+from soilpen.scenarios._interrupt import cycle_interrupt, interruption
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -483,10 +483,8 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
             while True:
                 if interrupt.requested:
                     reason = "interrupted"
-                    failure = RunInterruptedError(
-                        f"interrupted by the user at t = {s.time_s:.6e} s, H/d = "
-                        f"{run.depth_m / d:.3f}, V = {run.velocity_m_s:.2f} m/s, cycle "
-                        f"{s.cycle}", cycle=s.cycle, time_s=s.time_s)
+                    failure = interruption(s.time_s, run.depth_m / d, s.cycle,
+                                           f"V = {run.velocity_m_s:.2f} m/s")
                     break
                 if run.velocity_m_s <= settings.stop_velocity_ratio * v0:
                     reason = "stopped"

@@ -40,7 +40,7 @@ from soilpen.analysis.forces import (
 )
 from soilpen.errors import MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
-from soilpen.scenarios._interrupt import cycle_interrupt
+from soilpen.scenarios._interrupt import cycle_interrupt, interruption
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -359,10 +359,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
         try:
             while s.time_s < end_time * (1.0 - 1e-12):
                 if interrupt.requested:
-                    raise RunInterruptedError(
-                        f"interrupted by the user at t = {s.time_s:.6e} s, H/d = "
-                        f"{run.depth_m / d:.3f}, cycle {s.cycle}", cycle=s.cycle,
-                        time_s=s.time_s)
+                    raise interruption(s.time_s, run.depth_m / d, s.cycle)
                 if s.cycle >= settings.max_cycles:
                     raise MeshFailureError(f"more than {settings.max_cycles} cycles before H/d = "
                                            f"{settings.final_depth_ratio}", cycle=s.cycle,
