@@ -313,7 +313,9 @@ def _slopes(qc, has_l, ql, has_r, qr, has_d, qd, has_u, qu, second_order):
     half_s = 0.5 * (abs(x) + abs(y))
     m = min(qmax - qc, qc - qmin)
     limited = half_s > m * abs(prod)
-    g = (math.copysign(m, prod) / half_s) if limited else (1.0 / prod)
+    # one division, the select on its operands (a select between two quotients makes LLVM
+    # compute both: the divider is the corner loop's bottleneck)
+    g = (math.copysign(m, prod) if limited else 1.0) / (half_s if limited else prod)
     return x * g, y * g
 
 
