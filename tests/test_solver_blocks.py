@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from soilpen.scenarios.reversed import ReversedRun, ReversedSettings
+from soilpen.soil.presets import get_preset
 from soilpen.solver import kernels as kern
 
 
@@ -82,3 +83,50 @@ def test_openmp_threads_wait_passively_unless_the_user_says_otherwise(given, exp
                           "print(os.environ['OMP_WAIT_POLICY'])"], env=env, check=True,
                          capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == expected
+
+
+@pytest.mark.parametrize("nj", [1, 2, 3])
+@pytest.mark.parametrize("ni", [1, 2, 3, 4, 5, 6, 7, 9, 13])
+def test_rows_cut_into_runs_give_what_each_cell_alone_gives(ni, nj):
+    """A row of corner terms is one vectorised run (its first and last cells included) cut
+    into whole vectors of four plus the last four again (kernels._whole_vectors), and the
+    interior nodes of a row likewise: every cell and node must come out as when it is
+    computed alone, for row lengths with every remainder."""
+    rng = np.random.default_rng(ni * 10 + nj)
+    n, nn = ni * nj, (ni + 1) * (nj + 1)
+    i, j = np.arange(nn) % (ni + 1), np.arange(nn) // (ni + 1)
+    node_r = 1e-3 * (i + 0.2 * rng.random(nn))
+    node_z = 1e-3 * (j + 0.2 * rng.random(nn))
+    mat = get_preset("dry_sand").to_array()
+    rho = 1720.0 * (1.0 + 0.05 * rng.random(n))
+    cells = [rng.normal(size=n) * 10.0, rng.normal(size=n) * 10.0,       # u_r, u_z
+             rng.normal(size=n) * 1e5, rng.normal(size=n) * 1e5,         # s_rr, s_zz
+             rng.normal(size=n) * 1e5, 1e6 * rng.random(n),              # s_rz, p
+             3e6 * (1.0 + rng.random(n)), 1e6 * (1.0 + rng.random(n)),  # z_long, z_shear
+             1e5 * rng.random(n)]                                        # shear_strength
+    rho_star = rho * (1.0 + 0.02 * (rng.random(n) - 0.5))
+    prev = [rng.normal(size=nn) * 10.0, rng.normal(size=nn) * 10.0]
+    bc = [np.zeros(nn, dtype=np.int8), np.zeros(nn), np.zeros(nn), np.zeros(nn), np.zeros(nn)]
+    bc[0][j == 0] = kern.BC_SLIP
+    bc[2][j == 0] = -1.0
+    outs = [np.zeros(nn) for _ in range(9)]
+    corner = np.zeros((4, 5, n))
+    kern.nodal_fluxes_serial(ni, nj, 1, node_r, node_z, True, *cells[:9], True, rho, rho_star,
+                             mat, *prev, corner, *bc, *outs)
+    expected = np.zeros((4, 5, n))
+    U = np.uint64
+    soil = mat[kern.EOS_KIND] == kern.EOS_GRIGORYAN
+    for c in range(n):
+        ci, cj = c % ni, c // ni
+        kern._corner_run(U(cj), U(ni), U(ci), U(ci + 1), c > 0, c < n - 1, cj > 0,
+                         cj < nj - 1, True, True, soil, mat[kern.ADIABAT_INTERCEPT],
+                         mat[kern.ADIABAT_SLOPE], node_r, node_z, *cells[:6], *cells[6:9],
+                         rho, rho_star, *prev, expected)
+    np.testing.assert_array_equal(corner, expected)
+    nodes = [np.zeros(nn) for _ in range(9)]
+    for nd in range(nn):
+        ndi, ndj = nd % (ni + 1), nd // (ni + 1)
+        kern._gather_run(U(ndj), U(ni), U(ndi), U(ndi + 1), ndj, nj, expected, *bc, *nodes)
+    for got, want in zip(outs, nodes, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert np.all(np.isfinite(corner)) and np.any(corner != 0.0)

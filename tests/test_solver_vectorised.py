@@ -92,8 +92,8 @@ def test_node_and_geometry_loops_are_vectorised(small):
         pytest.skip("no AVX2 on this machine")
     s = small
     nn, n = s["nn"], s["n"]
-    gather = (U(1), U(s["ni"]), np.ones((4, 5, n)), np.zeros(nn, dtype=np.int8),
-              *[np.zeros(nn) for _ in range(13)])
+    gather = (U(1), U(s["ni"]), U(1), U(s["ni"]), np.ones((4, 5, n)),
+              np.zeros(nn, dtype=np.int8), *[np.zeros(nn) for _ in range(13)])
     assert _packed_divisions(kern._gather_interior_run.py_func, *gather) > 0
     assert _packed_divisions(kern._move_row.py_func, *_move_row_args(s)) > 0
 

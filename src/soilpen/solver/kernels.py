@@ -107,6 +107,21 @@ _U = np.uint64
 _U0 = np.uint64(0)
 _U1 = np.uint64(1)
 _U2 = np.uint64(2)
+_U4 = np.uint64(4)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _whole_vectors(lo, hi):
+    """Split the run ``lo <= i < hi`` of a vectorised row loop into ``[lo, body_end)``, whole
+    vectors of four, and ``[tail_start, hi)``, the last four again (empty if there is no
+    remainder, or if the run is shorter than four and ``body_end`` is ``hi``). The cells of the
+    overlap are computed twice with the same numbers, which is cheaper than LLVM's scalar
+    remainder loop: a corner cell costs about 200 ns there, 45 ns in a vector (Zen 2, AVX2).
+    Only for loops whose writes do not feed their own reads."""
+    body = (hi - lo) // _U4 * _U4
+    if body == _U0:
+        return hi, hi
+    return lo + body, (hi - _U4 if body < hi - lo else hi)
 
 BC_FREE = 0
 BC_SLIP = 1
@@ -435,42 +450,59 @@ def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s
     soil = mat[EOS_KIND] == EOS_GRIGORYAN
     a_ad = mat[ADIABAT_INTERCEPT]
     b_ad = mat[ADIABAT_SLOPE]
-    # the row in three runs of cells (first, interior, last) in which the neighbour offsets
-    # are constant, so that every address is affine in i and LLVM vectorises the interior run
-    # (a select between c - 1 and c per cell keeps it scalar: "cannot identify array bounds")
+    # The row in one run of cells whose neighbour offsets are constant (every address affine
+    # in i, so LLVM vectorises it: a select between c - 1 and c per cell keeps it scalar,
+    # "cannot identify array bounds"), the first and last cells of the row included: their
+    # left or right neighbour is read at c - 1 or c + 1 all the same (the last cell of the row
+    # below, the first of the row above) and ignored (the flags i > 0, i < ni - 1). Only the
+    # grid's first and last cells, where c - 1 or c + 1 does not exist, are runs of their own,
+    # with the offset 0. Three runs a row, as before, cost 13 ns per cell at m = 20 (the first
+    # and last cells scalar, 200 ns each, and two more calls).
     nu = _U(ni)
     has_d = j > 0
     has_u = j < nj - 1
     ju = _U(j)
-    # first cell (its right neighbour exists unless ni == 1), interior (empty if ni <= 2),
-    # last cell
-    _corner_run(ju, nu, _U0, _U1, False, ni > 1, has_d, has_u, axisymmetric, second_order,
-                soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
-                z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner)
-    if ni > 1:
-        _corner_run(ju, nu, _U1, nu - _U1, True, True, has_d, has_u, axisymmetric,
+    lo = _U1 if j == 0 else _U0  # cells before lo: offset 0 to the left
+    hi = nu - _U1 if j == nj - 1 else nu  # cells from hi on: offset 0 to the right
+    if lo > _U0:
+        _corner_run(ju, nu, _U0, _U1, False, ni > 1 or nj > 1, has_d, has_u, axisymmetric,
                     second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
                     s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
                     prev_vel_z, corner)
-        _corner_run(ju, nu, nu - _U1, nu, True, False, has_d, has_u, axisymmetric,
+    if lo < hi:
+        body_end, tail_start = _whole_vectors(lo, hi)
+        _corner_run(ju, nu, lo, body_end, True, True, has_d, has_u, axisymmetric, second_order,
+                    soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
+                    z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner)
+        if tail_start < hi:
+            _corner_run(ju, nu, tail_start, hi, True, True, has_d, has_u, axisymmetric,
+                        second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
+                        s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
+                        prev_vel_z, corner)
+    if hi < nu and hi >= lo:
+        _corner_run(ju, nu, hi, nu, ju * nu + hi > _U0, False, has_d, has_u, axisymmetric,
                     second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
                     s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
                     prev_vel_z, corner)
 
 
 @numba.njit(**_ROW_JIT)
-def _corner_run(ju, nu, i_start, i_end, has_l, has_r, has_d, has_u, axisymmetric, second_order,
-                soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long, z_shear,
-                shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner):
-    """Corner terms of the cells ``i_start <= i < i_end`` of row ``ju``, whose
-    neighbour flags are the same. All array reads and writes are here and the per-cell
-    arithmetic (:func:`_corner_cell`) takes and returns numbers only."""
-    off_l = _U1 if has_l else _U0
-    off_r = _U1 if has_r else _U0
+def _corner_run(ju, nu, i_start, i_end, read_l, read_r, has_d, has_u, axisymmetric,
+                second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p,
+                z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner):
+    """Corner terms of the cells ``i_start <= i < i_end`` of row ``ju``. The left and right
+    neighbours are read at c - 1 and c + 1 where ``read_l`` and ``read_r`` (the run does not
+    hold the grid's first or last cell; otherwise at c), and used where they are in the row
+    (i > 0, i < ni - 1). All array reads and writes are here and the per-cell arithmetic
+    (:func:`_corner_cell`) takes and returns numbers only."""
+    off_l = _U1 if read_l else _U0
+    off_r = _U1 if read_r else _U0
     off_d = nu if has_d else _U0
     off_u = nu if has_u else _U0
     for i in range(i_start, i_end):
         c = ju * nu + i
+        has_l = i > _U0
+        has_r = i < nu - _U1
         cl = c - off_l
         cr_ = c + off_r
         cd = c - off_d
@@ -640,8 +672,13 @@ def _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
     if 0 < j < nj and ni > 1:
         _gather_run(ju, nu, _U0, _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                     m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                             m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        body_end, tail_start = _whole_vectors(_U1, nu)
+        _gather_interior_run(ju, nu, _U1, body_end, corner, bc_kind, bc_nr, bc_nz, bc_ur,
+                             bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        if tail_start < nu:
+            _gather_interior_run(ju, nu, tail_start, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur,
+                                 bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r,
+                                 force_z)
         _gather_run(ju, nu, nu, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
                     bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
     else:
@@ -668,13 +705,14 @@ def _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
 
 
 @numba.njit(**_ROW_JIT)
-def _gather_interior_run(ju, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+def _gather_interior_run(ju, nu, i_start, i_end, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                          m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """Node solve of the nodes 1 <= i < ni of an interior node row ``ju``: the cells
-    (i, j), (i-1, j), (i-1, j-1), (i, j-1) meet there at their local nodes 0, 1, 2, 3; the
-    sums are taken in the same order as in :func:`_gather_run`, so the results are the same."""
+    """Node solve of the nodes ``i_start <= i < i_end`` (within 1 <= i < ni) of an interior
+    node row ``ju``: the cells (i, j), (i-1, j), (i-1, j-1), (i, j-1) meet there at their local
+    nodes 0, 1, 2, 3; the sums are taken in the same order as in :func:`_gather_run`, so the
+    results are the same."""
     row = ju * (nu + _U1)
-    for i in range(_U1, nu):
+    for i in range(i_start, i_end):
         nd = row + i
         c0 = ju * nu + i
         c1 = c0 - _U1
