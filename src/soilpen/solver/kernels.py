@@ -113,15 +113,16 @@ _U4 = np.uint64(4)
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _whole_vectors(lo, hi):
     """Split the run ``lo <= i < hi`` of a vectorised row loop into ``[lo, body_end)``, whole
-    vectors of four, and ``[tail_start, hi)``, the last four again (empty if there is no
-    remainder, or if the run is shorter than four and ``body_end`` is ``hi``). The cells of the
-    overlap are computed twice with the same numbers, which is cheaper than LLVM's scalar
-    remainder loop: a corner cell costs about 200 ns there, 45 ns in a vector (Zen 2, AVX2).
-    Only for loops whose writes do not feed their own reads."""
+    vectors of four, and ``[tail_start, hi)``, the last four again, where the remainder is two
+    or three cells; otherwise (``tail_start == hi``) the loop keeps LLVM's scalar remainder.
+    The cells of the overlap are computed twice with the same numbers, which is cheaper than
+    the scalar remainder: at m = 20 (Zen 2, AVX2) a run of the corner terms costs 226, 375 and
+    565 ns for one, two and three cells (scalar) and 328 ns for four (one vector). Only for
+    loops whose writes do not feed their own reads."""
     body = (hi - lo) // _U4 * _U4
-    if body == _U0:
+    if body == _U0 or hi - lo - body < _U2:
         return hi, hi
-    return lo + body, (hi - _U4 if body < hi - lo else hi)
+    return lo + body, hi - _U4
 
 BC_FREE = 0
 BC_SLIP = 1
