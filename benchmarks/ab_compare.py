@@ -1,6 +1,7 @@
 """A/B timing of two versions of soilpen in one process, alternating blocks of cycles.
 
-Run: python benchmarks/ab_compare.py --base-src DIR [--m 20] [--rounds 30] [--threads 1]
+Run: python benchmarks/ab_compare.py --base-src DIR [--m 20] [--grading 1.0] [--rounds 30]
+[--threads 1]
 where DIR is the ``src`` folder of another checkout (``git worktree add /tmp/base HEAD~1``,
 then ``--base-src /tmp/base/src``). Both versions run the bench problem of ``soilpen bench``
 (flat head, 335 m/s, rigid 5 d container) side by side; blocks of cycles alternate between
@@ -47,7 +48,7 @@ def _copy_as_base(src: Path, dest: Path) -> None:
         path.write_text("".join(lines))
 
 
-def _make_run(package: str, m: int, min_parallel: int | None):
+def _make_run(package: str, m: int, min_parallel: int | None, grading: float = 1.0):
     reversed_mod = __import__(f"{package}.scenarios.reversed", fromlist=["ReversedRun"])
     stepper = __import__(f"{package}.solver.stepper", fromlist=["Solver"])
     if not stepper.kern.__name__.startswith(package + "."):
@@ -55,7 +56,8 @@ def _make_run(package: str, m: int, min_parallel: int | None):
     if min_parallel is not None:
         stepper.PARALLEL_MIN_CELLS = min_parallel
     settings = reversed_mod.ReversedSettings(head="flat", velocity_m_s=335.0,
-                                             cells_per_radius=m, final_depth_ratio=1.5)
+                                             cells_per_radius=m, grading=grading,
+                                             final_depth_ratio=1.5)
     return reversed_mod.ReversedRun(settings)
 
 
@@ -75,6 +77,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--min-parallel-cells", type=int, default=None,
                         help="override stepper.PARALLEL_MIN_CELLS in both versions")
+    parser.add_argument("--grading", type=float, default=1.0,
+                        help="graded grid (the identification's is 1.05): cells growing by "
+                             "this factor outside the head's region")
     args = parser.parse_args()
     if not (args.base_src / "soilpen").is_dir():
         sys.exit(f"--base-src: no soilpen package in {args.base_src}")
@@ -85,8 +90,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         _copy_as_base(args.base_src, Path(tmp))
         sys.path.insert(0, tmp)
-        runs = {"base": _make_run("soilpen_base", args.m, args.min_parallel_cells),
-                "new": _make_run("soilpen", args.m, args.min_parallel_cells)}
+        runs = {"base": _make_run("soilpen_base", args.m, args.min_parallel_cells,
+                                  args.grading),
+                "new": _make_run("soilpen", args.m, args.min_parallel_cells, args.grading)}
         for run in runs.values():
             _advance(run, 20)  # compilation and the first contact cycles
         cells = runs["new"].grid.n_cells
@@ -99,7 +105,8 @@ def main() -> None:
                 times[name].append((time.perf_counter() - t0) / cycles / cells * 1e9)
     ratios = [n / b for b, n in zip(times["base"], times["new"], strict=True)]
     report = {
-        "cells": cells, "cells_per_radius": args.m, "threads": args.threads,
+        "cells": cells, "cells_per_radius": args.m, "grading": args.grading,
+        "threads": args.threads,
         "cycles_per_block": cycles, "rounds": args.rounds,
         "base_src": str(args.base_src),
         "ns_per_cell_cycle_base_best": min(times["base"]),

@@ -106,7 +106,7 @@ def _drivers(kern):
     @numba.njit(cache=False)
     def kinematics_pass(ni, nj, *a):
         for j in range(nj):
-            kern._kinematics_run(u(j), u(ni), *a)
+            kern._kinematics_run(u(j), u(ni), kern._U0, u(ni), *a)
 
     @numba.njit(cache=False)
     def state_pass(ni, nj, *a):

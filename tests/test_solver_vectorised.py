@@ -77,9 +77,9 @@ def test_cell_kinematics_pass_is_vectorised(small):
         pytest.skip("no AVX2 on this machine")
     s = small
     one, nn, n = s["one"], s["nn"], s["n"]
-    kin = (U(1), U(s["ni"]), True, 1e-7, np.ones(nn), np.ones(nn), one, one, one, one, one,
-           np.ones((4, 5, n)), np.zeros(nn), np.zeros(nn), one, one, one, one, one,
-           *[np.zeros(n) for _ in range(9)])
+    kin = (U(1), U(s["ni"]), U(0), U(s["ni"]), True, 1e-7, np.ones(nn), np.ones(nn), one,
+           one, one, one, one, np.ones((4, 5, n)), np.zeros(nn), np.zeros(nn), one, one, one,
+           one, one, *[np.zeros(n) for _ in range(9)])
     assert _packed_divisions(kern._kinematics_run.py_func, *kin) > 0
     # The third pass (_response_run: deviator, wave speeds, time step) is vectorised on
     # Sapphire Rapids and Zen 4, but LLVM's cost model declines it for Zen 3 and generic

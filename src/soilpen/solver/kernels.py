@@ -813,11 +813,17 @@ def advance_cells(ni, nj, n_blocks, axisymmetric, dt, mat, hydrodynamic, cfl, ma
         for j in range(j0, j1 + 1 if j1 == nj else j1):
             _move_row(_U(j), nu, j < nj, start_r, start_z, vel_r, vel_z, dt, axisymmetric,
                       o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z, o_size)
+        body_end, tail_start = _whole_vectors(_U0, nu)
         for j in range(j0, j1):
-            _kinematics_run(_U(j), nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr,
-                            f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, o_volume,
-                            o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz,
-                            spin_rz)
+            _kinematics_run(_U(j), nu, _U0, body_end, axisymmetric, dt, node_r, node_z, area,
+                            volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z,
+                            e_int, o_volume, o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz,
+                            rate_tt, rate_rz, spin_rz)
+            if tail_start < nu:
+                _kinematics_run(_U(j), nu, tail_start, nu, axisymmetric, dt, node_r, node_z,
+                                area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass,
+                                u_r, u_z, e_int, o_volume, o_u_r, o_u_z, o_e_int, o_rho,
+                                rate_rr, rate_zz, rate_tt, rate_rz, spin_rz)
         for j in range(j0, j1):
             _state_run(_U(j), nu, hydrodynamic, dt, mat, rho_star, o_volume, spin_rz, o_rho,
                        o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin)
@@ -915,13 +921,13 @@ def _corner_force(m_rr, m_rz, m_zz, b_r, b_z, vr, vz):
 
 
 @numba.njit(**_ROW_JIT)
-def _kinematics_run(ju, nu, axisymmetric, dt, node_r, node_z, area, volume, f_s_rr, f_s_zz,
-                    f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
+def _kinematics_run(ju, nu, i_start, i_end, axisymmetric, dt, node_r, node_z, area, volume,
+                    f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
                     o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz):
-    """Second pass of :func:`advance_cells` over the cells of row ``ju``: momentum, energy,
-    density and the strain rates and spin of the step (every address affine in i, no calls:
-    LLVM vectorises it)."""
-    for i in range(nu):
+    """Second pass of :func:`advance_cells` over the cells ``i_start <= i < i_end`` of row
+    ``ju``: momentum, energy, density and the strain rates and spin of the step (every address
+    affine in i, no calls: LLVM vectorises it)."""
+    for i in range(i_start, i_end):
         c = ju * nu + i
         n0 = ju * (nu + _U1) + i
         n1 = n0 + _U1
