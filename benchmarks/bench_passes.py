@@ -64,34 +64,27 @@ def _drivers(kern):
         for j in range(nj):
             kern._corner_row(j, ni, nj, *a)
 
-    @numba.njit(cache=False)
-    def corner_pass_first_order(ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz,
-                                s_rz, p, z_long, z_shear, shear_strength, second_order, rho,
-                                rho_star, mat, pvr, pvz, corner):
-        # the interior cells of the interior rows (the loop LLVM vectorises)
-        soil = mat[kern.EOS_KIND] == kern.EOS_GRIGORYAN
-        a_ad = mat[kern.ADIABAT_INTERCEPT]
-        b_ad = mat[kern.ADIABAT_SLOPE]
-        nu = u(ni)
-        for j in range(1, nj - 1):
-            corner_run_fo(u(j), nu, kern._U1, nu - kern._U1, True, True, True, True,
-                          axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
-                          u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho,
-                          rho_star, pvr, pvz, corner)
+    def interior_corner_pass(corner_run):
+        """The interior cells of the interior rows (the loop LLVM vectorises) through
+        ``corner_run``."""
 
-    @numba.njit(cache=False)
-    def corner_pass_interior(ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz,
-                             s_rz, p, z_long, z_shear, shear_strength, second_order, rho,
-                             rho_star, mat, pvr, pvz, corner):
-        soil = mat[kern.EOS_KIND] == kern.EOS_GRIGORYAN
-        a_ad = mat[kern.ADIABAT_INTERCEPT]
-        b_ad = mat[kern.ADIABAT_SLOPE]
-        nu = u(ni)
-        for j in range(1, nj - 1):
-            kern._corner_run(u(j), nu, kern._U1, nu - kern._U1, True, True, True, True,
-                             axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
-                             u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho,
-                             rho_star, pvr, pvz, corner)
+        @numba.njit(cache=False)
+        def drive(ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
+                  z_shear, shear_strength, second_order, rho, rho_star, mat, pvr, pvz, corner):
+            soil = mat[kern.EOS_KIND] == kern.EOS_GRIGORYAN
+            a_ad = mat[kern.ADIABAT_INTERCEPT]
+            b_ad = mat[kern.ADIABAT_SLOPE]
+            nu = u(ni)
+            for j in range(1, nj - 1):
+                corner_run(u(j), nu, kern._U1, nu - kern._U1, True, True, True, True,
+                           axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
+                           u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho,
+                           rho_star, pvr, pvz, corner)
+
+        return drive
+
+    corner_pass_interior = interior_corner_pass(kern._corner_run)
+    corner_pass_first_order = interior_corner_pass(corner_run_fo)
 
     @numba.njit(cache=False)
     def gather_pass(ni, nj, *a):
