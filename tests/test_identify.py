@@ -363,6 +363,37 @@ def test_fits_recover_exact_forms():
     assert np.max(np.abs(evaluate_yield(fit, p) - evaluate_yield(two, p))) < 1e-3 * 190e6
 
 
+def test_fits_weigh_each_node_by_its_own_yield_stress():
+    """The nodes of an identification span 0.01 to a few hundred MPa; absolute residuals let
+    the highest nodes decide the fit and leave the lowest off by tens of per cent (in the m = 20
+    identification of the bundled data, the fitted forms' forces at 48 m/s were 23-32 % high).
+    Relative residuals (the default) minimise sum ((sigma(p_i) - sigma_i) / sigma_i)^2."""
+    p = np.array([10e6, 30e6, 100e6, 200e6, 300e6])
+    s = evaluate_yield(TRUE_YIELD, p)  # curved: no line or two-link fits it exactly
+    s0 = 0.01e6
+
+    def rel_ss(form):
+        return float(np.sum(((evaluate_yield(form, p) - s) / s) ** 2))
+
+    for fit in (fit_linear, fit_two_link, fit_saturating):
+        rel, ab = fit(p, s, s0), fit(p, s, s0, relative=False)
+        assert rel_ss(rel) <= rel_ss(ab) * (1.0 + 1e-9), fit.__name__
+    # the relative linear fit is the minimiser of its functional (a scan around it)
+    lin = fit_linear(p, s, s0)
+    lin_abs = fit_linear(p, s, s0, relative=False)
+    scan = [rel_ss(LinearYield(sigma0_Pa=s0, mu=lin.mu * f)) for f in (0.99, 1.0, 1.01)]
+    assert scan[1] < scan[0] and scan[1] < scan[2]
+    # and it serves the lowest node, and the worst one, better than the absolute fit (on this
+    # strongly curved curve no line is close: 37 % against 48 % at 10 MPa)
+    def rel_err(form):
+        return np.abs(evaluate_yield(form, p) - s) / s
+
+    assert rel_err(lin)[0] < rel_err(lin_abs)[0]
+    assert rel_err(lin).max() < rel_err(lin_abs).max()
+    # exact data are fitted exactly either way (test_fits_recover_exact_forms)
+    assert fit_linear(p, s0 + 0.8 * p, s0, relative=False).mu == pytest.approx(0.8, rel=1e-12)
+
+
 def test_objective_is_the_papers_functional():
     assert objective([11.0, 18.0], [10.0, 20.0]) == pytest.approx(0.1 + 0.1)
     with pytest.raises(ConfigError):

@@ -364,6 +364,9 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         "adiabat": adiabat,
         "nodes": {name: [nd.to_dict() for nd in ident.nodes] for name, ident in idents.items()},
         "fitted_forms": fitted,
+        # how the forms were fitted to the nodes (soilpen.identify.yield_curve.fit_linear)
+        "fitted_forms_method": "least squares on sigma at the nodes, each residual relative "
+                               "to its node's sigma; sigma0 held",
         "material": material.model_dump(mode="json"),
         "run_settings": base,
         "runs": runs.log,

@@ -18,7 +18,9 @@ machine (``propose`` / ``feed``) so that several independent identifications -- 
 the two ends of the confidence intervals -- advance together, each starting its next run as
 soon as its last one has finished (:func:`identify_yield_curves`).
 
-Then three forms are fitted to the nodes by least squares on sigma (absolute residuals), with
+Then three forms are fitted to the nodes by least squares on sigma, each residual relative to
+its node's sigma (the nodes span 0.01 to some 400 MPa, and the objective below weighs every
+velocity alike; absolute residuals leave the low-pressure nodes out of the fit), with
 sigma0 held at the identification's starting value: the linear ``sigma0 + mu p``
 (:func:`fit_linear`), the saturating ``sigma0 + mu p / (1 + mu p / sigma_max)``
 (:func:`fit_saturating`) and a two-link broken line (:func:`fit_two_link`). The objective of
@@ -765,22 +767,38 @@ def _nodes(pressure_Pa, yield_stress_Pa) -> tuple[np.ndarray, np.ndarray]:
     return p, s
 
 
-def fit_linear(pressure_Pa, yield_stress_Pa, sigma0_Pa: float) -> LinearYield:
-    """Least-squares ``mu`` of ``sigma0 + mu p`` through the nodes, sigma0 fixed (mu >= 0)."""
+def _residual_weights(yield_stress_Pa: np.ndarray, relative: bool) -> np.ndarray:
+    """Weights of the nodes' residuals: ``1 / sigma_i`` (relative residuals; a node at or near
+    zero counts as one at a thousandth of the largest sigma), or 1 (absolute)."""
+    if not relative:
+        return np.ones_like(yield_stress_Pa)
+    floor = 1e-3 * float(np.max(np.abs(yield_stress_Pa))) if yield_stress_Pa.size else 0.0
+    return 1.0 / np.maximum(np.abs(yield_stress_Pa), max(floor, np.finfo(float).tiny))
+
+
+def fit_linear(pressure_Pa, yield_stress_Pa, sigma0_Pa: float, *,
+               relative: bool = True) -> LinearYield:
+    """Least-squares ``mu`` of ``sigma0 + mu p`` through the nodes, sigma0 fixed (mu >= 0).
+
+    ``relative``: each residual divided by its node's sigma (the default; module docstring),
+    otherwise absolute residuals."""
     p, s = _nodes(pressure_Pa, yield_stress_Pa)
-    den = float(np.dot(p, p))
+    w = _residual_weights(s, relative)
+    den = float(np.dot(p * w, p * w))
     if den <= 0.0:
         raise ConfigError("fit_linear: needs a node at a pressure > 0")
-    mu = max(float(np.dot(p, s - sigma0_Pa)) / den, 0.0)
+    mu = max(float(np.dot(p * w, (s - sigma0_Pa) * w)) / den, 0.0)
     return LinearYield(sigma0_Pa=float(sigma0_Pa), mu=mu)
 
 
 def fit_saturating(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
-                   sigma_max_limit_Pa: float = 1.0e11) -> SaturatingYield:
+                   sigma_max_limit_Pa: float = 1.0e11, *,
+                   relative: bool = True) -> SaturatingYield:
     """Least-squares ``(mu, sigma_max)`` of ``sigma0 + mu p / (1 + mu p / sigma_max)``.
 
     sigma0 fixed; mu and sigma_max are fitted in log space (both > 0), sigma_max at most
-    ``sigma_max_limit_Pa`` (a straight line is the limit sigma_max -> inf).
+    ``sigma_max_limit_Pa`` (a straight line is the limit sigma_max -> inf). ``relative``: as
+    in :func:`fit_linear`.
     """
     from scipy.optimize import least_squares
 
@@ -790,11 +808,13 @@ def fit_saturating(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
         raise ConfigError("fit_saturating: needs at least two nodes at pressures > 0")
     p, s = p[keep], s[keep]
     scale = float(np.max(np.abs(s)))
+    # absolute residuals are scaled by the largest sigma, so that both are of order one
+    w = _residual_weights(s, relative) if relative else np.full(s.shape, 1.0 / scale)
 
     def residual(x: np.ndarray) -> np.ndarray:
         mu, smax = np.exp(x)
         mp = mu * p
-        return (sigma0_Pa + mp / (1.0 + mp / smax) - s) / scale
+        return (sigma0_Pa + mp / (1.0 + mp / smax) - s) * w
 
     mu0 = max(float((s[0] - sigma0_Pa) / p[0]), 1e-3)
     best = None
@@ -811,12 +831,13 @@ def fit_saturating(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
 
 
 def fit_two_link(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
-                 n_breaks: int = 400) -> PiecewiseLinearYield:
+                 n_breaks: int = 400, *, relative: bool = True) -> PiecewiseLinearYield:
     """Least-squares two-link broken line from ``(0, sigma0)``: slopes a1, a2 >= 0, break p_b.
 
     For a fixed break the model ``sigma0 + a1 min(p, p_b) + a2 max(p - p_b, 0)`` is linear in
     (a1, a2), solved by non-negative least squares; the break is scanned over ``n_breaks``
-    values between the lowest and highest node pressures and the best kept.
+    values between the lowest and highest node pressures and the best kept. ``relative``: as
+    in :func:`fit_linear`.
     """
     from scipy.optimize import nnls
 
@@ -825,12 +846,13 @@ def fit_two_link(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
     if np.count_nonzero(keep) < 2:
         raise ConfigError("fit_two_link: needs at least two nodes at pressures > 0")
     p, s = p[keep], s[keep]
-    y = s - sigma0_Pa
+    w = _residual_weights(s, relative)
+    y = (s - sigma0_Pa) * w
     best: tuple[float, float, float, float] | None = None
     for pb in np.linspace(float(p.min()), float(p.max()), n_breaks):
         if pb <= 0.0:
             continue
-        a = np.column_stack([np.minimum(p, pb), np.maximum(p - pb, 0.0)])
+        a = np.column_stack([np.minimum(p, pb), np.maximum(p - pb, 0.0)]) * w[:, None]
         coef, rnorm = nnls(a, y)
         if best is None or rnorm < best[0] - 1e-12 * abs(best[0]):
             best = (float(rnorm), float(pb), float(coef[0]), float(coef[1]))
