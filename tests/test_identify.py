@@ -392,6 +392,11 @@ def test_fits_weigh_each_node_by_its_own_yield_stress():
     assert rel_err(lin).max() < rel_err(lin_abs).max()
     # exact data are fitted exactly either way (test_fits_recover_exact_forms)
     assert fit_linear(p, s0 + 0.8 * p, s0, relative=False).mu == pytest.approx(0.8, rel=1e-12)
+    # a node of zero strength (sigma0 = 0 and a zero slope) and an all-zero curve stay finite
+    zero_first = np.concatenate([[0.0], s[1:]])
+    assert all(np.isfinite(evaluate_yield(f(p, zero_first, 0.0), p)).all()
+               for f in (fit_linear, fit_two_link, fit_saturating))
+    assert fit_linear(p, np.zeros_like(p), 0.0).mu == 0.0
 
 
 def test_objective_is_the_papers_functional():

@@ -769,11 +769,12 @@ def _nodes(pressure_Pa, yield_stress_Pa) -> tuple[np.ndarray, np.ndarray]:
 
 def _residual_weights(yield_stress_Pa: np.ndarray, relative: bool) -> np.ndarray:
     """Weights of the nodes' residuals: ``1 / sigma_i`` (relative residuals; a node at or near
-    zero counts as one at a thousandth of the largest sigma), or 1 (absolute)."""
-    if not relative:
+    zero counts as one at a thousandth of the largest sigma), or 1 (absolute, and where every
+    sigma is zero)."""
+    top = float(np.max(np.abs(yield_stress_Pa))) if yield_stress_Pa.size else 0.0
+    if not relative or not top > 0.0:
         return np.ones_like(yield_stress_Pa)
-    floor = 1e-3 * float(np.max(np.abs(yield_stress_Pa))) if yield_stress_Pa.size else 0.0
-    return 1.0 / np.maximum(np.abs(yield_stress_Pa), max(floor, np.finfo(float).tiny))
+    return 1.0 / np.maximum(np.abs(yield_stress_Pa), 1e-3 * top)
 
 
 def fit_linear(pressure_Pa, yield_stress_Pa, sigma0_Pa: float, *,
