@@ -89,7 +89,7 @@ def test_openmp_threads_wait_passively_unless_the_user_says_otherwise(given, exp
 @pytest.mark.parametrize("ni", [1, 2, 3, 4, 5, 6, 7, 9, 13])
 def test_rows_cut_into_runs_give_what_each_cell_alone_gives(ni, nj):
     """A row of corner terms is one vectorised run (its first and last cells included) cut
-    into whole vectors of four plus the last four again (kernels._whole_vectors), and the
+    into whole vectors of four plus the last four again (kernels._vector_runs), and the
     interior nodes of a row likewise: every cell and node must come out as when it is
     computed alone, for row lengths with every remainder."""
     rng = np.random.default_rng(ni * 10 + nj)

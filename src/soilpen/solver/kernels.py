@@ -111,18 +111,18 @@ _U4 = np.uint64(4)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _whole_vectors(lo, hi):
-    """Split the run ``lo <= i < hi`` of a vectorised row loop into ``[lo, body_end)``, whole
-    vectors of four, and ``[tail_start, hi)``, the last four again, where the remainder is two
-    or three cells; otherwise (``tail_start == hi``) the loop keeps LLVM's scalar remainder.
-    The cells of the overlap are computed twice with the same numbers, which is cheaper than
-    the scalar remainder: at m = 20 (Zen 2, AVX2) a run of the corner terms costs 226, 375 and
-    565 ns for one, two and three cells (scalar) and 328 ns for four (one vector). Only for
-    loops whose writes do not feed their own reads."""
+def _vector_runs(lo, hi):
+    """The run ``lo <= i < hi`` of a vectorised row loop as two runs ``(start, end)``: whole
+    vectors of four, then the last four again where the remainder is two or three cells
+    (otherwise the second run is empty and the first keeps LLVM's scalar remainder). The cells
+    of the overlap are computed twice with the same numbers, which is cheaper than the scalar
+    remainder: at m = 20 (Zen 2, AVX2) a run of the corner terms costs 226, 375 and 565 ns for
+    one, two and three cells (scalar) and 328 ns for four (one vector). Only for loops whose
+    writes do not feed their own reads."""
     body = (hi - lo) // _U4 * _U4
     if body == _U0 or hi - lo - body < _U2:
-        return hi, hi
-    return lo + body, hi - _U4
+        return (lo, hi), (hi, hi)
+    return (lo, lo + body), (hi - _U4, hi)
 
 BC_FREE = 0
 BC_SLIP = 1
@@ -330,7 +330,7 @@ def _slopes(qc, has_l, ql, has_r, qr, has_d, qd, has_u, qu, second_order):
     m = min(qmax - qc, qc - qmin)
     limited = half_s > m * abs(prod)
     # one division, the select on its operands (a select between two quotients makes LLVM
-    # compute both: the divider is the corner loop's bottleneck)
+    # compute both in the vectorised loop: 2 % of a cycle at m = 20)
     g = (math.copysign(m, prod) if limited else 1.0) / (half_s if limited else prod)
     return x * g, y * g
 
@@ -470,13 +470,9 @@ def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s
                     second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
                     s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
                     prev_vel_z, corner)
-    if lo < hi:
-        body_end, tail_start = _whole_vectors(lo, hi)
-        _corner_run(ju, nu, lo, body_end, True, True, has_d, has_u, axisymmetric, second_order,
-                    soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long,
-                    z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner)
-        if tail_start < hi:
-            _corner_run(ju, nu, tail_start, hi, True, True, has_d, has_u, axisymmetric,
+    for start, end in _vector_runs(lo, hi):
+        if start < end:
+            _corner_run(ju, nu, start, end, True, True, has_d, has_u, axisymmetric,
                         second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
                         s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
                         prev_vel_z, corner)
@@ -673,13 +669,11 @@ def _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
     if 0 < j < nj and ni > 1:
         _gather_run(ju, nu, _U0, _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                     m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        body_end, tail_start = _whole_vectors(_U1, nu)
-        _gather_interior_run(ju, nu, _U1, body_end, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                             bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        if tail_start < nu:
-            _gather_interior_run(ju, nu, tail_start, nu, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                                 bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r,
-                                 force_z)
+        for start, end in _vector_runs(_U1, nu):
+            if start < end:
+                _gather_interior_run(ju, nu, start, end, corner, bc_kind, bc_nr, bc_nz, bc_ur,
+                                     bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r,
+                                     force_z)
         _gather_run(ju, nu, nu, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
                     bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
     else:
@@ -813,17 +807,14 @@ def advance_cells(ni, nj, n_blocks, axisymmetric, dt, mat, hydrodynamic, cfl, ma
         for j in range(j0, j1 + 1 if j1 == nj else j1):
             _move_row(_U(j), nu, j < nj, start_r, start_z, vel_r, vel_z, dt, axisymmetric,
                       o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z, o_size)
-        body_end, tail_start = _whole_vectors(_U0, nu)
+        runs = _vector_runs(_U0, nu)
         for j in range(j0, j1):
-            _kinematics_run(_U(j), nu, _U0, body_end, axisymmetric, dt, node_r, node_z, area,
-                            volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z,
-                            e_int, o_volume, o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz,
-                            rate_tt, rate_rz, spin_rz)
-            if tail_start < nu:
-                _kinematics_run(_U(j), nu, tail_start, nu, axisymmetric, dt, node_r, node_z,
-                                area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass,
-                                u_r, u_z, e_int, o_volume, o_u_r, o_u_z, o_e_int, o_rho,
-                                rate_rr, rate_zz, rate_tt, rate_rz, spin_rz)
+            for start, end in runs:
+                if start < end:
+                    _kinematics_run(_U(j), nu, start, end, axisymmetric, dt, node_r, node_z,
+                                    area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z,
+                                    mass, u_r, u_z, e_int, o_volume, o_u_r, o_u_z, o_e_int,
+                                    o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz)
         for j in range(j0, j1):
             _state_run(_U(j), nu, hydrodynamic, dt, mat, rho_star, o_volume, spin_rz, o_rho,
                        o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin)
