@@ -191,14 +191,13 @@ def measure(m: int, repeats: int, drivers, kern) -> dict:
                            o_s_rz, o_rho, o_rho_star, o_w_plastic, o_p, o_z_long, o_z_shear,
                            o_c_long, o_shear_strength, o_dt, o_bad)),
     }
-    # the interior passes divide by the interior cells they cover
+    # the interior passes divide by the interior cells they cover; every pass writes the
+    # corrector's outputs again from the same inputs (the solver is not stepped afterwards)
     interior = (nj - 2) * (ni - 2)
     out = {"cells_per_radius": m, "cells": n}
     for name, (f, args) in passes.items():
         out[name + "_ns_per_cell"] = _time(f, args, interior if "interior" in name else n,
                                            repeats)
-    # the state passes wrote the corrector's outputs again from the same inputs: the solver's
-    # state is not used afterwards
     return out
 
 

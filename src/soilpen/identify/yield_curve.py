@@ -810,7 +810,7 @@ def fit_saturating(pressure_Pa, yield_stress_Pa, sigma0_Pa: float,
     p, s = p[keep], s[keep]
     scale = float(np.max(np.abs(s)))
     # absolute residuals are scaled by the largest sigma, so that both are of order one
-    w = _residual_weights(s, relative) if relative else np.full(s.shape, 1.0 / scale)
+    w = _residual_weights(s, True) if relative else np.full(s.shape, 1.0 / scale)
 
     def residual(x: np.ndarray) -> np.ndarray:
         mu, smax = np.exp(x)
