@@ -449,6 +449,26 @@ def test_adaptive_runs_follow_ups_reads_the_cache_and_merges_duplicates(tmp_path
     assert calls(log).count("v77") == 1
 
 
+def test_adaptive_runs_waiting_for_a_worker_start_by_priority(tmp_path):
+    """The runs waiting for a worker start smallest priority first, the others in the order
+    they became known: chain b's follow-up starts before chain a's first run."""
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    jobs, on_result, order = chains(log, {"a": 3, "b": 2}, {"a": 0.0, "b": 0.0})
+    run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=0,
+                 priority=lambda tag: {"a": 1.0, "b": 0.0}[tag[0]])
+    assert order == [("b", 0), ("b", 1), ("a", 0), ("a", 1), ("a", 2)]
+    # on a cluster of two workers the chain that matters most never waits behind the others:
+    # three chains of equal runs, chain p first, and at most two runs handed over at a time
+    log, cache_dir = tmp_path / "log2", tmp_path / "cache2"
+    jobs, on_result, order = chains(log, {"q": 2, "r": 2, "p": 3},
+                                    {"p": 0.4, "q": 0.4, "r": 0.4})
+    run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=2,
+                 priority=lambda tag: {"p": 0.0, "q": 1.0, "r": 2.0}[tag[0]])
+    p_done = [k for k, tag in enumerate(order) if tag[0] == "p"]
+    r_first = next(k for k, tag in enumerate(order) if tag[0] == "r")
+    assert p_done[-1] < len(order) - 1 and r_first > p_done[0], order
+
+
 def test_adaptive_failure_is_a_run_error_and_keeps_finished_runs(tmp_path):
     log, cache_dir = tmp_path / "log", tmp_path / "cache"
     specs = make_specs(log, [50, 100, 200])

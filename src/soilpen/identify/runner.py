@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import heapq
+import itertools
 import json
 import logging
 import math
@@ -603,7 +605,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
                  scheduler_address: str | None = None,
                  n_workers: int | None = None,
                  progress: ProgressCallback | None = None,
-                 label: str = "runs") -> int:
+                 label: str = "runs",
+                 priority: Callable[[Any], float] | None = None) -> int:
     """Run jobs whose follow-ups depend on their results, each started as soon as it is known.
 
     :func:`run_many` runs a fixed batch. Here each finished run is handed to ``on_result``,
@@ -623,6 +626,11 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         as stored in the cache (JSON types). An exception in it stops everything and is raised.
     func, cache_dir, scheduler_address, n_workers, progress, label
         As for :func:`run_many` (``progress`` counts the runs known so far as ``total``).
+    priority : callable ``priority(tag) -> float``, optional
+        Order of the runs waiting for a worker: the smallest first (then in the order they
+        became known). No more runs are handed to the cluster than it has threads, so a run
+        that becomes known later but matters more (the next run of a sequence that everything
+        else waits for) is not queued behind runs submitted before it. None: in order.
 
     Returns
     -------
@@ -641,7 +649,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
     book = _Book(cache, 0, 0, progress, label)
     ready: collections.deque[tuple[Any, dict[str, Any]]] = collections.deque()
     waiting: dict[str, list[Any]] = {}  # digest of a run to start or in flight -> its tags
-    to_start: collections.deque[tuple[str, dict[str, Any]]] = collections.deque()
+    to_start: list[tuple[float, int, str, dict[str, Any]]] = []  # a heap: priority, order
+    known = itertools.count()
 
     def add(new_jobs: Sequence[tuple[Any, Mapping[str, Any]]]) -> None:
         for tag, spec in new_jobs:
@@ -657,7 +666,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
                 ready.append((tag, cached))
                 continue
             waiting[digest] = [tag]
-            to_start.append((digest, plain))
+            rank = 0.0 if priority is None else float(priority(tag))
+            heapq.heappush(to_start, (rank, next(known), digest, plain))
 
     def hand_over() -> None:
         while ready:
@@ -675,7 +685,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         return book.total
     if synchronous:
         while to_start:
-            digest, spec = to_start.popleft()
+            _, _, digest, spec = heapq.heappop(to_start)
             run_dir = cache.prepare(spec)
             try:
                 payload = _execute(func, spec, str(run_dir))
@@ -691,13 +701,15 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
     from dask.distributed import as_completed
 
     def drive(client: Any) -> None:
-        slots = max(1, sum(client.nthreads().values()))
         futures: dict[Any, tuple[str, dict[str, Any]]] = {}
         completed = as_completed()
 
+        def slots() -> int:  # read each time: a cluster's workers may come and go
+            return max(1, sum(client.nthreads().values()))
+
         def submit() -> None:
-            while to_start:
-                digest, spec = to_start.popleft()
+            while to_start and len(futures) < slots():
+                _, _, digest, spec = heapq.heappop(to_start)
                 future = _submit(client, func, spec, cache.prepare(spec), label, digest)
                 futures[future] = (digest, spec)
                 completed.add(future)
@@ -706,7 +718,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         try:
             for future in completed:
                 digest, spec = futures.pop(future)
-                running = min(slots, len(futures))
+                running = min(slots(), len(futures))
                 if future.status != "finished":
                     book.failed(digest, _future_error(future), 0)
                     book.raise_failures()
