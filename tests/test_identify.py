@@ -24,15 +24,18 @@ from soilpen.identify.pipeline import identify_dataset, plot_identification
 from soilpen.identify.runner import run_adaptive, run_many
 from soilpen.identify.synthetic import make_synthetic_dataset, write_dataset
 from soilpen.identify.yield_curve import (
+    IDENTIFICATION_CFL,
     SequentialIdentification,
     SlopeSearch,
     evaluate_yield,
     fit_linear,
     fit_saturating,
     fit_two_link,
+    guided_start,
     identify_yield_curves,
     objective,
     reversed_settings,
+    reversed_spec,
 )
 from soilpen.soil.exact import peak_force_1d_estimate
 from soilpen.soil.model import LinearYield, PiecewiseLinearYield, SaturatingYield, yield_from_config
@@ -136,9 +139,9 @@ def sync_run(cache_dir, worker=fake_worker):
 
 
 def sync_stream(cache_dir, worker=fake_worker):
-    def run(jobs, on_result, label):
+    def run(jobs, on_result, label, priority):
         return run_adaptive(jobs, on_result, worker, cache_dir=cache_dir,
-                            scheduler_address="synchronous", label=label)
+                            scheduler_address="synchronous", label=label, priority=priority)
     return run
 
 
@@ -336,6 +339,86 @@ def test_sequential_trials_share_the_first_trials_window(tmp_path, monkeypatch):
                                                      rel=1e-3)
 
 
+def test_guided_start_is_exact_on_a_power_law():
+    """The guide's trials on F = c alpha^3: log-log interpolation and extrapolation along the
+    local sensitivity both land on the root itself; the extrapolation is capped."""
+    f = lambda a: 7.0 * a**3  # noqa: E731
+    trials = [(1.0, f(1.0)), (1.6, f(1.6)), (1.3, f(1.3))]
+    for root in (1.45, 1.1, 2.0, 0.8):  # inside, inside, beyond the last, below the first
+        alpha, s = guided_start(trials, f(root), guide_slope=1.3)
+        assert alpha == pytest.approx(root, rel=1e-12)
+        assert s == pytest.approx(3.0, rel=1e-12)
+    alpha, _ = guided_start(trials, f(100.0), guide_slope=1.3, max_step=4.0)
+    assert alpha == pytest.approx(1.6 * 4.0, rel=1e-12)
+    # of two brackets (a force not monotone in the slope) the one nearest the guide's slope
+    bumpy = [(1.0, 10.0), (1.2, 12.0), (1.4, 11.0), (1.6, 12.5)]
+    assert 1.4 < guided_start(bumpy, 11.5, guide_slope=1.6)[0] < 1.6
+    assert 1.0 < guided_start(bumpy, 11.5, guide_slope=1.0)[0] < 1.2
+    # one trial: its slope, sensitivity unknown; zero slopes are left out of the logs
+    assert guided_start([(0.0, 5.0), (1.2, 9.0)], 10.0, guide_slope=1.2) == (1.2, None)
+
+
+def test_corridor_series_guided_by_the_mean(tmp_path):
+    """The corridor's ends, guided by the mean: each node exact to the tolerance (on the
+    stand-in, sigma_i = (F*_i / S - p_i) / K whatever the frozen segments), every trial read
+    over the mean's window at that velocity, fewer runs than unguided, nothing started before
+    the mean has the node, and the same nodes whatever order the runs are handed over in."""
+    delta = 1e-3
+    mat = get_preset("dry_sand")
+    base = [reversed_settings(v, cells_per_radius=4) for v in VELOCITIES]
+    mean_t = [true_force(v) for v in VELOCITIES]
+    ends = {"lower": [0.97 * t for t in mean_t], "upper": [1.04 * t for t in mean_t]}
+
+    def problems(guided):
+        out = {"mean": SequentialIdentification(VELOCITIES, mean_t, base, mat,
+                                                sigma0_Pa=0.01e6, initial_slope=1.0,
+                                                delta=delta, label="mean")}
+        for name, targets in ends.items():
+            out[name] = SequentialIdentification(
+                VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6, initial_slope=1.0,
+                delta=delta, label=name, guide=out["mean"] if guided else None)
+        return out
+
+    guided = problems(True)
+    assert guided["lower"].waiting and guided["lower"].pending_spec() is None
+    SPECS.clear()
+    forms_of_mean = []
+    after_results = {}
+    out = identify_yield_curves(
+        guided, sync_stream(tmp_path / "cache"),
+        after={"mean": ("fitted forms", lambda ident: forms_of_mean.append(ident) or [
+            reversed_spec(base[0], mat, ident.curve())])},
+        after_results=after_results)
+    assert len(after_results["mean"]) == 1 and forms_of_mean == [out["mean"]]
+    for name, targets in ends.items():
+        assert out[name].all_converged
+        for node, target in zip(out[name].nodes, targets, strict=True):
+            p = face_pressure(1720.0, node.velocity_m_s)
+            sigma = (target / AREA - p) / K_YIELD
+            assert abs(node.yield_stress_Pa - sigma) <= delta * target / (K_YIELD * AREA)
+            assert node.window_depth_ratio == WINDOW
+    # only the mean's first trial at each velocity (and the one follow-up) chose no window
+    unwindowed = [s for s in SPECS if s["force_window_depth_ratio"] is None]
+    assert len(unwindowed) == len(VELOCITIES) + 1
+    assert all(tuple(s["force_window_depth_ratio"]) == WINDOW for s in SPECS
+               if s["force_window_depth_ratio"] is not None)
+    guided_runs = sum(n.runs for name in ends for n in out[name].nodes)
+    plain = identify_yield_curves(problems(False), sync_stream(tmp_path / "cache2"))
+    plain_runs = sum(n.runs for name in ends for n in plain[name].nodes)
+    assert guided_runs < plain_runs, (guided_runs, plain_runs)
+
+    def fifo_stream(cache_dir):
+        def run(jobs, on_result, label, priority):
+            return run_adaptive(jobs, on_result, fake_worker, cache_dir=cache_dir,
+                                scheduler_address="synchronous", label=label,
+                                priority=lambda tag: 0.0)
+        return run
+
+    again = identify_yield_curves(problems(True), fifo_stream(tmp_path / "cache3"))
+    for name in guided:
+        assert again[name].nodes == out[name].nodes
+
+
 def test_sequential_rejects_unsorted_velocities():
     with pytest.raises(ConfigError, match="increase"):
         SequentialIdentification([100.0, 50.0], [1.0, 2.0], [{}, {}], get_preset("dry_sand"),
@@ -493,6 +576,10 @@ def test_grading_override_reaches_every_run(tmp_path):
     assert SPECS
     assert {s["grading"] for s in SPECS} == {1.1}
     assert {s["final_depth_ratio"] for s in SPECS} >= {0.3}  # the adiabat's short runs too
+    # the quasistationary runs at the identification's Courant number, the adiabat's at 0.4
+    adiabat = [s for s in SPECS if s["final_depth_ratio"] == 0.3]
+    assert adiabat and {s["cfl"] for s in adiabat} == {0.4}
+    assert {s["cfl"] for s in SPECS if s["final_depth_ratio"] != 0.3} == {IDENTIFICATION_CFL}
 
 
 def test_identify_dataset_resumes_after_interruption(tmp_path):
@@ -611,6 +698,14 @@ def test_cli_identify_passes_options(tmp_path, monkeypatch):
                                      "--grading", "1.05"])
     assert result.exit_code == 0, result.output
     assert seen["settings_overrides"] == {"grading": 1.05}
+    assert "cfl" not in seen  # the pipeline's default (IDENTIFICATION_CFL)
     result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
                                      "--grading", "2"])
     assert result.exit_code == 2 and "grading" in result.output
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--cfl", "0.5"])
+    assert result.exit_code == 0, result.output
+    assert seen["cfl"] == 0.5
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--cfl", "1.5"])
+    assert result.exit_code == 2 and "cfl" in result.output

@@ -45,9 +45,9 @@ def test_twin_experiment_recovers_yield_nodes_on_same_grid(tmp_path):
     ident = SequentialIdentification(VELOCITIES, targets, base, truth_mat, sigma0_Pa=0.01e6,
                                      initial_slope=1.0, delta=0.005)
 
-    def run(jobs, on_result, label):
+    def run(jobs, on_result, label, priority):
         return run_adaptive(jobs, on_result, reversed_worker, cache_dir=cache,
-                            scheduler_address="synchronous", label=label)
+                            scheduler_address="synchronous", label=label, priority=priority)
 
     out = identify_yield_curves({"mean": ident}, run)["mean"]
     assert out.all_converged, [n.status for n in out.nodes]

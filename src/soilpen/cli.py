@@ -806,6 +806,9 @@ def identify(
     delta: Annotated[float, typer.Option("--delta", help="Relative force tolerance of each "
                                          "slope search, in (0, 1).")] = 0.02,
     grading: _GradingOpt = None,
+    cfl: Annotated[float | None, typer.Option(
+        "--cfl", help="Courant number of the quasistationary runs, 0 < cfl <= 1 (default "
+        "0.6; the adiabat's short runs keep 0.4).")] = None,
 ) -> None:
     """Identify the shock adiabat and the yield curve sigma_y(p) from reversed experiments.
 
@@ -814,15 +817,16 @@ def identify(
     """
     with _errors_to_exit():
         run = _api("soilpen.identify.pipeline", "identify_dataset")
-        if grading is not None:  # checked by the settings model, before any run
-            _reversed_settings(velocity_m_s=100.0, grading=grading)
+        if grading is not None or cfl is not None:  # checked by the settings model first
+            _reversed_settings(velocity_m_s=100.0, **_given(grading=grading, cfl=cfl))
         # a malformed dataset fails here, as one line, before the progress bar is drawn
         _api("soilpen.experiments.data", "load_dataset")(data)
         progress_cm = _api("soilpen.identify.runner", "rich_run_progress")
         with progress_cm("identify", console=_stderr()) as progress:
             summary = run(data, out, cells_per_radius=cells_per_radius, delta=delta,
                           scheduler_address=scheduler, progress=progress,
-                          settings_overrides=_given(grading=grading) or None)
+                          settings_overrides=_given(grading=grading) or None,
+                          **_given(cfl=cfl))
         table = {"adiabat_A_m_s": (summary.get("adiabat") or {}).get("intercept_m_s"),
                  "adiabat_b": (summary.get("adiabat") or {}).get("slope"),
                  "runs_distinct": summary.get("runs_distinct")}

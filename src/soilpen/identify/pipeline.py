@@ -36,6 +36,8 @@ from soilpen.errors import ConfigError, DataError
 from soilpen.identify.adiabat import AdiabatFit, estimate_adiabat_1d, refine_adiabat, with_adiabat
 from soilpen.identify.runner import shared_scheduler
 from soilpen.identify.yield_curve import (
+    IDENTIFICATION_CFL,
+    FollowUpRun,
     SequentialIdentification,
     YieldIdentification,
     evaluate_yield,
@@ -110,7 +112,7 @@ class _Runs:
 
     def stream(self, jobs: list[tuple[Any, dict[str, Any]]],
                on_result: Callable[[Any, dict[str, Any]], list[tuple[Any, dict[str, Any]]]],
-               label: str) -> None:
+               label: str, priority: Callable[[Any], float] | None = None) -> None:
         """The adaptive runs of the slope searches (:func:`run_adaptive`), logged as they end."""
         from soilpen.identify.runner import run_adaptive
 
@@ -122,13 +124,15 @@ class _Runs:
             return new_jobs
 
         def logged(tag: Any, res: dict[str, Any]) -> list[tuple[Any, dict[str, Any]]]:
-            self._log(f"{label}: {tag}", specs.pop(tag), res)
+            stage = str(tag) if isinstance(tag, FollowUpRun) else f"{label}: {tag}"
+            self._log(stage, specs.pop(tag), res)
             return remember(on_result(tag, res))
 
         self.done_before += run_adaptive(remember(jobs), logged, self.worker,
                                          cache_dir=self.cache_dir,
                                          scheduler_address=self.address,
-                                         progress=self._report(label), label=label)
+                                         progress=self._report(label), label=label,
+                                         priority=priority)
 
 
 def _material(soil: str | GrigoryanSoil, density_kg_m3: float) -> GrigoryanSoil:
@@ -182,7 +186,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                      head: str = "flat", soil: str | GrigoryanSoil = "dry_sand",
                      sigma0_Pa: float = 0.01e6, initial_slope: float = 1.0,
                      identify_adiabat: bool = True, adiabat_iterations: int = 1,
-                     corridor: bool = True, cache_dir: str | Path | None = None,
+                     corridor: bool = True, cfl: float = IDENTIFICATION_CFL,
+                     cache_dir: str | Path | None = None,
                      worker: Callable | None = None, n_workers: int = 2,
                      max_evaluations: int = 14,
                      settings_overrides: Mapping[str, Any] | None = None,
@@ -222,6 +227,10 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         0 keeps the 1D estimate but still checks it by one batch.
     corridor : bool
         Also identify from the lower and upper ends of the 95 % intervals.
+    cfl : float
+        Courant number of the quasistationary runs (the slope searches and the fitted
+        forms), in (0, 1]; default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL`
+        (0.6, docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
     cache_dir : path-like, optional
         Run cache; default ``out_dir/cache``.
     worker : callable, optional
@@ -264,7 +273,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     overrides = dict(settings_overrides or {})
     velocities = [float(v) for v in qs.velocity_m_s]
     base = [reversed_settings(v, cells_per_radius=cells_per_radius, diameter_m=d, head=head,
-                              **overrides) for v in velocities]
+                              **{"cfl": float(cfl), **overrides}) for v in velocities]
     initial_yield = LinearYield(sigma0_Pa=float(sigma0_Pa), mu=float(initial_slope))
     warnings: list[str] = list(ds.warnings)
 
@@ -307,20 +316,35 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
             warnings.append("no peak forces at two or more velocities: the adiabat of the soil "
                             "model was kept")
 
-        # --- sequential yield identification, mean and corridor, each at its own pace
+        # --- sequential yield identification: the mean; the corridor's ends, each node
+        # guided by the mean's node at that velocity; and, as soon as the mean has finished,
+        # the fitted forms' runs (while the corridor's last nodes are still being searched)
         common = {"base_settings": base, "material": material, "sigma0_Pa": float(sigma0_Pa),
                   "initial_slope": float(initial_slope), "delta": float(delta),
                   "max_evaluations": max_evaluations}
         problems = {"mean": SequentialIdentification(velocities, qs.mean_N, label="mean",
                                                      **common)}
         if corridor and bool(np.all(qs.interval_defined)):
-            problems["lower"] = SequentialIdentification(velocities, qs.lower_N, label="lower",
-                                                         **common)
-            problems["upper"] = SequentialIdentification(velocities, qs.upper_N, label="upper",
-                                                         **common)
+            for name, targets in (("lower", qs.lower_N), ("upper", qs.upper_N)):
+                problems[name] = SequentialIdentification(velocities, targets, label=name,
+                                                          guide=problems["mean"], **common)
         elif corridor:
             warnings.append("a velocity has a single shot: no confidence interval, no corridor")
-        idents = identify_yield_curves(problems, runs.stream)
+        forms: dict[str, Any] = {}
+
+        def form_specs(mean_ident: YieldIdentification) -> list[dict[str, Any]]:
+            # each force read as the mean series' trials at that velocity were: over the same
+            # H/d window, the run ending at its end (no record simulated that no number is
+            # read from)
+            forms.update(_fitted_forms(mean_ident))
+            windowed = [windowed_settings(b, node.window_depth_ratio)
+                        for b, node in zip(base, mean_ident.nodes, strict=True)]
+            return [reversed_spec(b, material, forms[name]) for name in FORMS for b in windowed]
+
+        after_results: dict[str, list[dict[str, Any]]] = {}
+        idents = identify_yield_curves(problems, runs.stream,
+                                       after={"mean": ("fitted forms", form_specs)},
+                                       after_results=after_results)
         mean = idents["mean"]
         for name, ident in idents.items():
             for node in ident.nodes:
@@ -331,14 +355,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                     warnings.append(f"{name} series, {node.velocity_m_s:g} m/s: the simulated "
                                     "record has no plateau; its force is the rule's estimate")
 
-        # --- fitted forms, objectives by simulation (one concurrent batch), each force read
-        # as the mean series' trials at that velocity were: over the same H/d window, the
-        # run ending at its end (no record simulated that no number is read from)
-        forms = _fitted_forms(mean)
-        windowed = [windowed_settings(b, node.window_depth_ratio)
-                    for b, node in zip(base, mean.nodes, strict=True)]
-        specs = [reversed_spec(b, material, forms[name]) for name in FORMS for b in windowed]
-        results = runs(specs, "fitted forms")
+        results = after_results["mean"]
     n = len(velocities)
     fitted: dict[str, Any] = {}
     for k, name in enumerate(FORMS):
@@ -357,6 +374,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         "head": head, "diameter_m": d, "reference_area_m2": area,
         "soil_density_kg_m3": material.density_kg_m3,
         "cells_per_radius": cells_per_radius, "delta": delta,
+        "cfl": base[0].get("cfl"),
         "sigma0_Pa": float(sigma0_Pa), "initial_slope": float(initial_slope),
         "experiment": {"velocity_m_s": velocities, "mean_N": qs.mean_N.tolist(),
                        "lower_N": qs.lower_N.tolist(), "upper_N": qs.upper_N.tolist(),
@@ -383,7 +401,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
               "cells_per_radius": cells_per_radius, "delta": delta, "head": head,
               "sigma0_Pa": float(sigma0_Pa), "initial_slope": float(initial_slope),
               "identify_adiabat": identify_adiabat, "adiabat_iterations": adiabat_iterations,
-              "corridor": corridor, "max_evaluations": max_evaluations,
+              "corridor": corridor, "cfl": float(cfl), "max_evaluations": max_evaluations,
               "settings_overrides": overrides, "peak_depth_ratio": peak_depth_ratio}
     write_summary(out, summary, inputs)
     return summary

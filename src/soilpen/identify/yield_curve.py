@@ -56,6 +56,8 @@ from soilpen.soil.model import (
 )
 
 __all__ = [
+    "IDENTIFICATION_CFL",
+    "FollowUpRun",
     "RunBatch",
     "RunStream",
     "SequentialIdentification",
@@ -66,6 +68,7 @@ __all__ = [
     "fit_linear",
     "fit_saturating",
     "fit_two_link",
+    "guided_start",
     "identify_yield_curves",
     "objective",
     "reversed_settings",
@@ -77,10 +80,12 @@ __all__ = [
 
 #: Run a batch of specs, return their results in order: ``run(specs, label) -> list[dict]``.
 RunBatch = Callable[[list[dict[str, Any]], str], list[dict[str, Any]]]
-#: Run jobs and their follow-ups as they become known: ``run(jobs, on_result, label)``
+#: Run jobs and their follow-ups as they become known, those waiting for a worker smallest
+#: ``priority(tag)`` first: ``run(jobs, on_result, label, priority)``
 #: (:func:`soilpen.identify.runner.run_adaptive`).
 RunStream = Callable[[list[tuple[Any, dict[str, Any]]],
-                      Callable[[Any, dict[str, Any]], list[tuple[Any, dict[str, Any]]]], str],
+                      Callable[[Any, dict[str, Any]], list[tuple[Any, dict[str, Any]]]], str,
+                      Callable[[Any], float]],
                      Any]
 
 
@@ -93,12 +98,21 @@ RunStream = Callable[[list[tuple[Any, dict[str, Any]]],
 #: so the caches, of the runs made before the scenario's default became 0.001.
 IDENTIFICATION_MIN_DT_RATIO = 0.01
 
+#: Courant number of an identification's quasistationary runs (the slope searches and the
+#: fitted forms; :func:`soilpen.identify.pipeline.identify_dataset`): 1.5 times fewer cycles
+#: than the scenario's 0.4, and on the m = 20 graded runs of the bundled data the forces
+#: over a fixed window moved by 0.1 % at most (the searches' tolerance is 2 %), the node
+#: pressures by 0.7 % (benchmarks/cfl_identification.py, docs/identification.md). The short
+#: runs of the adiabat keep 0.4: a first-contact peak moves more with the step on coarse
+#: grids (8 % at m = 6, docs/solver.md).
+IDENTIFICATION_CFL = 0.6
+
 
 def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m: float = 0.02,
                       head: str = "flat", friction: float = 0.3,
                       container_diameter_ratio: float | None = None,
                       final_depth_ratio: float | None = None,
-                      grading: float = 1.0) -> dict[str, Any]:
+                      grading: float = 1.0, cfl: float | None = None) -> dict[str, Any]:
     """Settings of one reversed run at ``velocity_m_s``, sized so that a plateau can exist.
 
     DESIGN section 3 caution: in a 5 d container the waves reflected by the side wall reach
@@ -131,6 +145,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
     grading : float
         Growth ratio of the cells away from the head (ReversedSettings.grading; 1: the
         paper's uniform grid).
+    cfl : float, optional
+        Courant number (ReversedSettings.cfl); None: the scenario's default.
 
     Returns
     -------
@@ -154,10 +170,13 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
     if final_depth_ratio is not None:
         depth = float(final_depth_ratio)
     d = float(diameter_m)
-    return {"head": head, "diameter_m": d, "velocity_m_s": v, "friction": float(friction),
-            "container_diameter_m": ratio * d, "container_length_m": ratio * d,
-            "cells_per_radius": int(cells_per_radius), "final_depth_ratio": depth,
-            "grading": float(grading), "min_dt_ratio": IDENTIFICATION_MIN_DT_RATIO}
+    out = {"head": head, "diameter_m": d, "velocity_m_s": v, "friction": float(friction),
+           "container_diameter_m": ratio * d, "container_length_m": ratio * d,
+           "cells_per_radius": int(cells_per_radius), "final_depth_ratio": depth,
+           "grading": float(grading), "min_dt_ratio": IDENTIFICATION_MIN_DT_RATIO}
+    if cfl is not None:
+        out["cfl"] = float(cfl)
+    return out
 
 
 def reversed_spec(base_settings: Mapping[str, Any], material: GrigoryanSoil,
@@ -442,6 +461,60 @@ class SlopeSearch:
             self.status = f"not converged after {self.max_evaluations} runs"
 
 
+def guided_start(trials: Sequence[tuple[float, float]], target_N: float, guide_slope: float,
+                 max_step: float = 4.0) -> tuple[float, float | None]:
+    """First slope and expected ``d ln F / d ln alpha`` of a search guided by another series'
+    trials at the same velocity (:class:`SequentialIdentification`, ``guide``).
+
+    Parameters
+    ----------
+    trials : sequence of (alpha, force_N)
+        The guide's evaluations there.
+    target_N : float
+        This series' F* [N], > 0.
+    guide_slope : float
+        The slope the guide kept (its node's), preferred where several brackets exist.
+    max_step : float
+        Largest factor between the guide's best point and an extrapolated first slope.
+
+    Returns
+    -------
+    (alpha, log_sensitivity)
+        ``alpha`` where the guide's force, interpolated linearly in ``ln F`` against
+        ``ln alpha`` between two neighbouring trials, equals ``target_N`` (of the pairs that
+        bracket it, the one nearest ``guide_slope``), with the pair's own sensitivity; where no
+        pair brackets it, the guide's best point moved along the local sensitivity of its two
+        trials nearest the target (at most ``max_step``), or the best point itself when that
+        sensitivity is unknown (None).
+    """
+    pts = sorted((float(a), float(f)) for a, f in trials if a > 0.0 and f > 0.0)
+    if not pts:
+        return max(float(guide_slope), 1e-3), None
+    lt = math.log(target_N)
+    brackets = []
+    for (a0, f0), (a1, f1) in itertools.pairwise(pts):
+        g0, g1 = math.log(f0) - lt, math.log(f1) - lt
+        if g0 * g1 <= 0.0 and g0 != g1 and a1 > a0:
+            distance = max(a0 - guide_slope, guide_slope - a1, 0.0)
+            brackets.append((distance, a0, f0, a1, f1))
+    if brackets:
+        _, a0, f0, a1, f1 = min(brackets)
+        la0, la1 = math.log(a0), math.log(a1)
+        s = (math.log(f1) - math.log(f0)) / (la1 - la0)
+        alpha = math.exp(la0 + (lt - math.log(f0)) / s)
+        return alpha, (s if s > 0.0 else None)
+    near = sorted(pts, key=lambda pt: abs(math.log(pt[1]) - lt))
+    a_best, f_best = near[0]
+    s = None
+    if len(near) >= 2 and near[1][0] != a_best:
+        slope = math.log(near[1][1] / f_best) / math.log(near[1][0] / a_best)
+        s = slope if math.isfinite(slope) and slope > 0.0 else None
+    if s is None:
+        return a_best, None
+    step = max(min((lt - math.log(f_best)) / s, math.log(max_step)), -math.log(max_step))
+    return a_best * math.exp(step), s
+
+
 # --------------------------------------------------------------------------- sequential
 
 @dataclass(frozen=True)
@@ -573,13 +646,24 @@ class SequentialIdentification:
         the slope, which a bracketing search needs: the plateau rule alone can choose windows
         that differ by a tenth of a diameter between two neighbouring slopes, and the force jumps
         by several per cent (docs/identification.md). False: every run by its own plateau rule.
+    guide : SequentialIdentification, optional
+        Another series over the same velocities (the error corridor's lower and upper ends
+        take the mean series). Then node i starts only once the guide has its node i, and its
+        search starts from what the guide learnt there: the first trial at the slope where the
+        guide's trials, interpolated in ``ln F`` against ``ln alpha``, reach this series'
+        target (the guide's best point moved along its local ``d ln F / d ln alpha`` where they
+        do not bracket it), the second along that sensitivity; and every trial, the first
+        included, is read over the guide's H/d window at that velocity (so the three series
+        compare their forces over one window). Until the guide has node i,
+        :meth:`pending_spec` returns None without being finished (:attr:`waiting`).
     """
 
     def __init__(self, velocities_m_s: Sequence[float], targets_N: Sequence[float],
                  base_settings: Sequence[Mapping[str, Any]], material: GrigoryanSoil, *,
                  sigma0_Pa: float, initial_slope: float, delta: float, label: str = "mean",
                  max_evaluations: int = 14, alpha_max: float = 50.0,
-                 fixed_window: bool = True) -> None:
+                 fixed_window: bool = True,
+                 guide: SequentialIdentification | None = None) -> None:
         v = [float(x) for x in velocities_m_s]
         t = [float(x) for x in targets_N]
         if not v:
@@ -601,10 +685,16 @@ class SequentialIdentification:
         self.max_evaluations = int(max_evaluations)
         self.alpha_max = float(alpha_max)
         self.fixed_window = bool(fixed_window)
+        if guide is not None and list(guide.velocities_m_s) != v:
+            raise ConfigError(f"guide: its velocities {guide.velocities_m_s} are not this "
+                              f"series' {v}")
+        self.guide = guide
         self.nodes: list[YieldNode] = []
         # results of the current velocity's trials, in the order they ran
         self._results: dict[float, dict[str, Any]] = {}
-        self._search = self._new_search(float(initial_slope))
+        # a guided series creates each node's search once the guide has that node
+        self._search: SlopeSearch | None = (
+            None if guide is not None else self._new_search(float(initial_slope)))
         self._pending: tuple[float, dict[str, Any]] | None = None
 
     def _new_search(self, alpha_start: float,
@@ -620,11 +710,37 @@ class SequentialIdentification:
         return len(self.nodes) == len(self.velocities_m_s)
 
     @property
+    def waiting(self) -> bool:
+        """True while a guided series waits for its guide's node at the current velocity."""
+        return (not self.finished and self.guide is not None
+                and len(self.guide.nodes) <= len(self.nodes))
+
+    @property
+    def _guide_node(self) -> YieldNode | None:
+        if self.guide is None or len(self.guide.nodes) <= len(self.nodes):
+            return None
+        return self.guide.nodes[len(self.nodes)]
+
+    @property
     def _window(self) -> tuple[float, float] | None:
-        """The H/d window the current velocity's later trials share: the first trial's."""
+        """The H/d window the current velocity's trials share: the guide's at this velocity,
+        else the first trial's (for the later trials)."""
+        guide_node = self._guide_node
+        if guide_node is not None:
+            return guide_node.window_depth_ratio
         if not (self.fixed_window and self._results):
             return None
         return _trial_window(next(iter(self._results.values())))
+
+    def _current_search(self) -> SlopeSearch:
+        if self._search is None:  # guided: start from what the guide found at this velocity
+            guide_node = self._guide_node
+            if guide_node is None:  # pragma: no cover - callers check waiting first
+                raise SimulationError(f"{self.label}: the guide has no node here yet")
+            target = self.targets_N[len(self.nodes)]
+            alpha, sensitivity = guided_start(guide_node.trials, target, guide_node.slope)
+            self._search = self._new_search(min(alpha, self.alpha_max), sensitivity)
+        return self._search
 
     def trial_curve(self, slope: float) -> PiecewiseLinearYield:
         """The frozen segments, continued from the last node with ``slope``."""
@@ -635,10 +751,10 @@ class SequentialIdentification:
 
     def pending_spec(self) -> dict[str, Any] | None:
         """The spec of the next run, or None when the identification is finished."""
-        if self.finished:
+        if self.finished or self.waiting:
             return None
         if self._pending is None:
-            alpha = self._search.propose()
+            alpha = self._current_search().propose()
             if alpha is None:  # pragma: no cover - a finished search is closed in feed()
                 raise SimulationError("slope search finished without a node")
             i = len(self.nodes)
@@ -656,20 +772,24 @@ class SequentialIdentification:
         self._pending = None
         force = run_force_N(result)
         self._results[alpha] = dict(result)
-        self._search.feed(alpha, force)
-        if self._search.finished:
+        search = self._current_search()
+        search.feed(alpha, force)
+        if search.finished:
             self._close_node()
 
     def _close_node(self) -> None:
-        search = self._search
+        search = self._current_search()
         alpha, force = search.best if not search.converged else search.points[-1]
         result = self._results[alpha]
         i = len(self.nodes)
         windowed = result.get("force_window_depth_ratio") is not None
         p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
-        # a windowed run's plateau rule saw only the window: the first trial's verdict stands
+        # a windowed run's plateau rule saw only the window: the verdict of the run that
+        # chose the window stands (the first trial's, or the guide's)
+        guide_node = self._guide_node
         first = next(iter(self._results.values()))
-        plateau_found = bool((first if windowed else result).get("plateau_found"))
+        plateau_found = (guide_node.plateau_found if guide_node is not None
+                         else bool((first if windowed else result).get("plateau_found")))
         if p is None or not math.isfinite(float(p)):
             raise SimulationError(f"{self.label}: the run at {self.velocities_m_s[i]:g} m/s has "
                                   f"no mean face pressure ({result.get('plateau_reason')!r})")
@@ -689,7 +809,9 @@ class SequentialIdentification:
             plateau_found=plateau_found, trials=tuple(search.points),
             window_depth_ratio=self._window))
         self._results = {}
-        if not self.finished:
+        if self.guide is not None:
+            self._search = None  # the next node's search starts from the guide's next node
+        elif not self.finished:
             # the next segment starts from this slope (the curve's slope changes slowly), and
             # its second trial steps by this node's d ln F / d ln alpha
             self._search = self._new_search(max(alpha, 1e-3), search.local_log_sensitivity())
@@ -700,41 +822,105 @@ class SequentialIdentification:
         return YieldIdentification(self.sigma0_Pa, tuple(self.nodes))
 
 
-def identify_yield_curves(problems: Mapping[str, SequentialIdentification],
-                          run: RunStream) -> dict[str, YieldIdentification]:
+@dataclass(frozen=True)
+class FollowUpRun:
+    """Tag of a run that :func:`identify_yield_curves` starts once series ``series`` has
+    finished (``after``): the ``index``-th spec of its ``stage``."""
+
+    series: str
+    stage: str
+    index: int
+
+    def __str__(self) -> str:
+        return self.stage
+
+
+def identify_yield_curves(
+        problems: Mapping[str, SequentialIdentification], run: RunStream, *,
+        after: Mapping[str, tuple[str, Callable[[YieldIdentification],
+                                                Sequence[dict[str, Any]]]]] | None = None,
+        after_results: dict[str, list[dict[str, Any]]] | None = None,
+) -> dict[str, YieldIdentification]:
     """Drive several sequential identifications together, each at its own pace.
 
     Each identification asks for its next run as soon as its last one has finished, so with
     three searches (mean, lower, upper) on two workers no worker waits for the slowest search
-    of a step. The searches are independent: the order in which runs finish changes when a run
-    starts, never which runs are made or what is found.
+    of a step. A guided series (``SequentialIdentification(..., guide=...)``) asks once its
+    guide has the node it needs. The order in which runs finish changes when a run starts,
+    never which runs are made or what is found.
 
     Parameters
     ----------
     problems : mapping of str to SequentialIdentification
-        E.g. ``{"mean": ..., "lower": ..., "upper": ...}``; independent of each other.
-    run : callable ``run(jobs, on_result, label)``
+        E.g. ``{"mean": ..., "lower": ..., "upper": ...}``; a guide must be one of them.
+        Their runs are handed to the workers in this order of priority (with the mean first
+        and guided by the others, the series they all wait for never waits for a worker).
+    run : callable ``run(jobs, on_result, label, priority)``
         Runs the ``(tag, spec)`` jobs and every follow-up that ``on_result(tag, result)``
         returns, each as soon as it is known (e.g. :func:`soilpen.identify.runner.run_adaptive`
-        with a cache).
+        with a cache); ``priority(tag)`` orders the runs waiting for a worker, smallest
+        first.
+    after : mapping of str to (str, callable), optional
+        ``after[name] = (stage, specs_of)``: ``specs_of(identification)`` returns specs to run
+        as soon as the series ``name`` has finished, tagged :class:`FollowUpRun` with that
+        ``stage`` (in the same stream, after every series' runs in priority): e.g. the fitted
+        forms of the mean, while the corridor's last nodes are still being searched.
+    after_results : dict, optional
+        Receives, for each ``name`` of ``after``, the results of its specs in their order.
 
     Returns
     -------
     dict of str to YieldIdentification
     """
-    def next_job(name: str) -> list[tuple[str, dict[str, Any]]]:
-        spec = problems[name].pending_spec()
-        return [] if spec is None else [(name, spec)]
+    names = list(problems)
+    after = dict(after or {})
+    for name, p in problems.items():
+        if p.guide is not None and not any(p.guide is q for q in problems.values()):
+            raise ConfigError(f"{name}: its guide is not one of the problems")
+    if set(after) - set(names):
+        raise ConfigError(f"after: {sorted(set(after) - set(names))} are not problems")
+    in_flight: set[str] = set()
+    collected: dict[str, dict[int, dict[str, Any]]] = {}
 
-    def on_result(name: str, result: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-        problems[name].feed(result)
-        return next_job(name)
+    def ready_jobs() -> list[tuple[Any, dict[str, Any]]]:
+        jobs = []
+        for name in names:
+            if name in in_flight:
+                continue
+            spec = problems[name].pending_spec()
+            if spec is not None:
+                in_flight.add(name)
+                jobs.append((name, spec))
+        return jobs
 
-    run([job for name in problems for job in next_job(name)], on_result,
-        f"yield curve ({', '.join(problems)})")
+    def on_result(tag: Any, result: dict[str, Any]) -> list[tuple[Any, dict[str, Any]]]:
+        if isinstance(tag, FollowUpRun):
+            collected[tag.series][tag.index] = result
+            return []
+        in_flight.discard(tag)
+        problem = problems[tag]
+        problem.feed(result)
+        jobs = ready_jobs()
+        if problem.finished and tag in after:
+            stage, specs_of = after[tag]
+            collected[tag] = {}
+            jobs += [(FollowUpRun(tag, stage, k), spec)
+                     for k, spec in enumerate(specs_of(problem.result()))]
+        return jobs
+
+    def priority(tag: Any) -> float:
+        if isinstance(tag, FollowUpRun):
+            return float(len(names) + names.index(tag.series))
+        return float(names.index(tag))
+
+    run(ready_jobs(), on_result, f"yield curve ({', '.join(problems)})", priority)
     unfinished = [name for name, p in problems.items() if not p.finished]
-    if unfinished:  # pragma: no cover - run() returns only when no run is left to make
+    if unfinished:
+        # every unfinished series waits: a guide that is not driven, or an error upstream
         raise SimulationError(f"identifications {unfinished} stopped before their last node")
+    if after_results is not None:
+        for name, by_index in collected.items():
+            after_results[name] = [by_index[k] for k in range(len(by_index))]
     return {name: p.result() for name, p in problems.items()}
 
 
