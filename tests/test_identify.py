@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from soilpen import cli
-from soilpen.errors import ConfigError
+from soilpen.errors import ConfigError, SimulationError
 from soilpen.experiments.data import load_dataset
 from soilpen.identify.adiabat import estimate_adiabat_1d, refine_adiabat
 from soilpen.identify.pipeline import identify_dataset, plot_identification
@@ -264,6 +264,76 @@ def test_slope_search_reports_unreachable_targets():
     assert not flat.converged and len(flat.points) <= 5
 
 
+def steps_of(search, f, width):
+    """Run ``search`` on ``f`` ``width`` slopes a step; the number of steps."""
+    steps = 0
+    while alphas := search.propose_step(width):
+        search.feed_step([(a, f(a)) for a in alphas])
+        steps += 1
+    return steps
+
+
+def flat_then_steep(a):
+    """Like the flat head's force at 100 m/s on m = 20 (the mean series' trials, 2026-12-18):
+    nearly flat in the slope from 1.35 to 1.75 (15.5 to 16.2 kN), then steep (17.2 kN at
+    1.785, 19.1 at 1.811)."""
+    if a < 1.75:
+        return 15500.0 + 1750.0 * max(a - 1.35, 0.0)
+    return 16200.0 + 40000.0 * (a - 1.75)
+
+
+@pytest.mark.parametrize(("f", "target", "start", "sensitivity", "fewer"), [
+    (flat_then_steep, 16615.0, 1.355, 2.2, True),
+    (lambda a: 4700.0 * (a / 1.37) ** 4, 4700.0, 1.0, None, False),
+    (lambda a: 4700.0 * (a / 3.0) ** 4, 4700.0, 1.0, 3.0, False),
+    (lambda a: 4700.0 * (a / 0.4) ** 4, 4700.0, 1.0, None, False),
+    (lambda a: 1.0 + a**3, 50.0, 1.0, None, False),
+    (lambda a: 1.0 + a**3, 3.0, 1.0, None, False),
+    (lambda a: 90000.0 * (a / 1.2) ** 0.3, 101000.0, 1.18, 1.0, False),
+])
+def test_two_slopes_a_step_take_no_more_steps_than_one(f, target, start, sensitivity, fewer):
+    """Two slopes a step (for two workers): the same tolerance met in no more steps than the
+    one-at-a-time search needs runs, and in far fewer on the flat-then-steep force (11 runs
+    one at a time, creeping up from one side as the identification's search did, against 4
+    steps); never more runs than twice the steps."""
+    delta = 0.02
+    one = SlopeSearch(target_N=target, alpha_start=start, delta=delta,
+                      log_sensitivity=sensitivity)
+    two = SlopeSearch(target_N=target, alpha_start=start, delta=delta,
+                      log_sensitivity=sensitivity)
+    runs_one = steps_of(one, f, 1)
+    steps_two = steps_of(two, f, 2)
+    assert one.converged and two.converged
+    assert abs(f(two.points[-1][0]) / target - 1.0) < delta
+    assert steps_two <= runs_one, (steps_two, runs_one)
+    if fewer:
+        assert steps_two <= runs_one / 2, (steps_two, runs_one)
+    assert len(two.points) <= 2 * steps_two
+
+
+def test_two_slopes_a_step_keep_the_tightest_bracket():
+    """Both slopes of a step on one side of the root: the bracket ends on the nearer one
+    (below: the larger slope; above: the smaller), whichever order they are given in."""
+    f = lambda a: 10.0 * a**2  # noqa: E731
+    for pair in ([(1.2, f(1.2)), (1.4, f(1.4))], [(1.4, f(1.4)), (1.2, f(1.2))]):
+        search = SlopeSearch(target_N=f(1.5), alpha_start=1.0, delta=1e-3)
+        search.feed(2.0, f(2.0))
+        search.feed_step(pair)
+        assert search._lo[0] == 1.4 and search._hi[0] == 2.0
+    for pair in ([(1.6, f(1.6)), (1.8, f(1.8))], [(1.8, f(1.8)), (1.6, f(1.6))]):
+        search = SlopeSearch(target_N=f(1.5), alpha_start=1.0, delta=1e-3)
+        search.feed(1.0, f(1.0))
+        search.feed_step(pair)
+        assert search._lo[0] == 1.0 and search._hi[0] == 1.6
+    # a step with a slope within the tolerance ends the search on it, the other kept
+    search = SlopeSearch(target_N=f(1.5), alpha_start=1.0, delta=1e-3)
+    search.feed_step([(1.5, f(1.5)), (1.7, f(1.7))])
+    assert search.converged and search.points[-1][0] == 1.5 and len(search.points) == 2
+    # the first trial and the ends of the range are alone in their step
+    fresh = SlopeSearch(target_N=5.0, alpha_start=1.0, delta=1e-3)
+    assert fresh.propose_step(2) == [1.0]
+
+
 def test_slope_search_rejects_bad_input():
     with pytest.raises(ConfigError, match="delta"):
         SlopeSearch(target_N=1.0, alpha_start=1.0, delta=1.5)
@@ -339,6 +409,39 @@ def test_sequential_trials_share_the_first_trials_window(tmp_path, monkeypatch):
                                                      rel=1e-3)
 
 
+def test_sequential_with_two_trials_a_step_recovers_the_nodes(tmp_path):
+    """trials_per_step = 2: the same nodes to the tolerance, each velocity's first trial
+    alone and unwindowed (it chooses the window), later steps of two windowed trials; a
+    result fed twice, or for a run not pending, is an error."""
+    delta = 1e-4
+    mat = get_preset("dry_sand")
+    base = [reversed_settings(v, cells_per_radius=4) for v in VELOCITIES]
+    targets = [true_force(v) for v in VELOCITIES]
+    ident = SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
+                                     initial_slope=1.0, delta=delta, trials_per_step=2)
+    assert len(ident.pending_specs()) == 1
+    SPECS.clear()
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache"))["mean"]
+    assert out.all_converged
+    for node, target in zip(out.nodes, targets, strict=True):
+        p = face_pressure(1720.0, node.velocity_m_s)
+        tol = delta * target / (K_YIELD * AREA)
+        assert abs(node.yield_stress_Pa - float(evaluate_yield(TRUE_YIELD, p))) <= tol
+    for v in VELOCITIES:
+        runs = [s for s in SPECS if s["velocity_m_s"] == v]
+        assert runs[0]["force_window_depth_ratio"] is None
+        assert all(tuple(r["force_window_depth_ratio"]) == WINDOW for r in runs[1:])
+    assert any(len(n.trials) > 2 and len(n.trials) % 2 == 1 for n in out.nodes)
+    fresh = SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
+                                     initial_slope=1.0, delta=delta, trials_per_step=2)
+    fresh.pending_specs()
+    with pytest.raises(SimulationError, match="not pending"):
+        fresh.feed({}, 1)
+    with pytest.raises(ConfigError, match="trials_per_step"):
+        SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
+                                 initial_slope=1.0, delta=delta, trials_per_step=3)
+
+
 def test_guided_start_is_exact_on_a_power_law():
     """The guide's trials on F = c alpha^3: log-log interpolation and extrapolation along the
     local sensitivity both land on the root itself; the extrapolation is capped."""
@@ -380,7 +483,7 @@ def test_corridor_series_guided_by_the_mean(tmp_path):
         return out
 
     guided = problems(True)
-    assert guided["lower"].waiting and guided["lower"].pending_spec() is None
+    assert guided["lower"].waiting and guided["lower"].pending_specs() == []
     SPECS.clear()
     forms_of_mean = []
     after_results = {}

@@ -187,6 +187,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                      sigma0_Pa: float = 0.01e6, initial_slope: float = 1.0,
                      identify_adiabat: bool = True, adiabat_iterations: int = 1,
                      corridor: bool = True, cfl: float = IDENTIFICATION_CFL,
+                     mean_trials_per_step: int = 2,
                      cache_dir: str | Path | None = None,
                      worker: Callable | None = None, n_workers: int = 2,
                      max_evaluations: int = 14,
@@ -231,6 +232,11 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         Courant number of the quasistationary runs (the slope searches and the fitted
         forms), in (0, 1]; default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL`
         (0.6, docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
+    mean_trials_per_step : int
+        Slopes the mean series' search evaluates at once after each velocity's first trial
+        (``SequentialIdentification.trials_per_step``): 2 (default) keeps a second worker
+        busy while the corridor, which waits for the mean's nodes, has nothing to run; 1: one
+        at a time, as the paper's procedure reads.
     cache_dir : path-like, optional
         Run cache; default ``out_dir/cache``.
     worker : callable, optional
@@ -322,8 +328,9 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         common = {"base_settings": base, "material": material, "sigma0_Pa": float(sigma0_Pa),
                   "initial_slope": float(initial_slope), "delta": float(delta),
                   "max_evaluations": max_evaluations}
-        problems = {"mean": SequentialIdentification(velocities, qs.mean_N, label="mean",
-                                                     **common)}
+        problems = {"mean": SequentialIdentification(
+            velocities, qs.mean_N, label="mean", trials_per_step=mean_trials_per_step,
+            **common)}
         if corridor and bool(np.all(qs.interval_defined)):
             for name, targets in (("lower", qs.lower_N), ("upper", qs.upper_N)):
                 problems[name] = SequentialIdentification(velocities, targets, label=name,
@@ -401,7 +408,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
               "cells_per_radius": cells_per_radius, "delta": delta, "head": head,
               "sigma0_Pa": float(sigma0_Pa), "initial_slope": float(initial_slope),
               "identify_adiabat": identify_adiabat, "adiabat_iterations": adiabat_iterations,
-              "corridor": corridor, "cfl": float(cfl), "max_evaluations": max_evaluations,
+              "corridor": corridor, "cfl": float(cfl),
+              "mean_trials_per_step": mean_trials_per_step, "max_evaluations": max_evaluations,
               "settings_overrides": overrides, "peak_depth_ratio": peak_depth_ratio}
     write_summary(out, summary, inputs)
     return summary

@@ -61,6 +61,7 @@ __all__ = [
     "RunBatch",
     "RunStream",
     "SequentialIdentification",
+    "SeriesRun",
     "SlopeSearch",
     "YieldIdentification",
     "YieldNode",
@@ -409,6 +410,70 @@ class SlopeSearch:
         x = alpha / factor
         return 0.0 if x < 1e-3 else x
 
+    def propose_step(self, width: int = 1) -> list[float]:
+        """Slopes to evaluate together in the next step (``width`` of them at most; [] when
+        finished), fed back with :meth:`feed_step`.
+
+        With ``width`` 2 the step is :meth:`propose`'s slope and a second one that makes the
+        step worth two sequential ones, for two workers: in a bracket, the geometric middle
+        of the wider of the two parts into which the first slope cuts it (so the bracket at
+        least halves in ``ln alpha`` each step, whatever the regula falsi does: on the flat
+        head's grid the force is flat, then steep, and regula falsi crept in from one side,
+        nine runs at one node); before a bracket, the secant's step taken twice, the second
+        time at most by a factor 1.5 (if the aim falls short, as where the force flattens,
+        the second slope brackets the root). The
+        very first trial and the ends of the range (alpha = 0, ``alpha_max``) are alone."""
+        if self.finished:
+            return []
+        first = self.propose()
+        if width < 2 or not self.points or first <= 0.0 or first >= self.alpha_max:
+            return [first]
+        if self._lo is not None and self._hi is not None:
+            lo, hi = sorted((self._lo[0], self._hi[0]))
+            if lo > 0.0:
+                left, right = math.log(first / lo), math.log(hi / first)
+                second = math.sqrt(lo * first) if left > right else math.sqrt(first * hi)
+            else:
+                second = 0.5 * (lo + first) if first - lo > hi - first else 0.5 * (first + hi)
+        else:
+            last = self.points[-1][0]
+            if last <= 0.0:
+                return [first]
+            # the step once more, but at most 1.5 times beyond the aim
+            log_step = math.log(first / last)
+            second = first * math.exp(math.copysign(min(abs(log_step), math.log(1.5)),
+                                                    log_step))
+            second = min(second, self.alpha_max)
+            if second < 1e-3:
+                second = 0.0
+        if abs(second - first) <= 1e-9 * max(first, 1e-12) or any(
+                second == a for a, _ in self.points):
+            return [first]
+        return [first, second]
+
+    def feed_step(self, points: Sequence[tuple[float, float]]) -> None:
+        """Record the ``(alpha, force_N)`` of one step of :meth:`propose_step`. Within the
+        tolerance: the nearest of them ends the search (the others are kept as evaluated).
+        Else the one farther from the target is fed first, so that the bracket ends on the
+        nearer (both below: the larger slope; both above: the smaller one); a point left over
+        after the search has ended (a jump, the range's end) is kept as evaluated."""
+        pts = sorted(((float(a), float(f)) for a, f in points),
+                     key=lambda pt: -abs(self._g(pt[1])))
+        if any(abs(self._g(f)) < self.delta for _, f in pts):
+            *others, nearest = pts
+            self.points.extend(others)
+            self.feed(*nearest)
+            return
+        for k, (a, f) in enumerate(pts):
+            if self.finished:
+                self.points.append((a, f))
+                continue
+            if k > 0:
+                # Illinois halves a stale end when *successive steps* land on one side, not
+                # between two slopes of one step
+                self._side = 0
+            self.feed(a, f)
+
     def _check_jump(self) -> None:
         """End the search when the bracket's ends differ more in ln F than a continuous force
         of at most ``max_log_sensitivity`` allows (their forces as measured, not the Illinois
@@ -617,8 +682,10 @@ class YieldIdentification:
 class SequentialIdentification:
     """The sequential procedure for one data series, as a state machine of forward runs.
 
-    ``pending_spec()`` gives the spec of the next run (None when finished); ``feed(result)``
-    takes that run's results. :func:`identify_yield_curves` drives several at once.
+    ``pending_specs()`` gives the specs of the next step's runs ([] when finished or
+    waiting; the same list until every one of them has been fed); ``feed(result, index)``
+    takes the results of the ``index``-th of them. :func:`identify_yield_curves` drives
+    several series at once.
 
     Parameters
     ----------
@@ -655,7 +722,11 @@ class SequentialIdentification:
         do not bracket it), the second along that sensitivity; and every trial, the first
         included, is read over the guide's H/d window at that velocity (so the three series
         compare their forces over one window). Until the guide has node i,
-        :meth:`pending_spec` returns None without being finished (:attr:`waiting`).
+        :meth:`pending_specs` returns [] without being finished (:attr:`waiting`).
+    trials_per_step : int
+        1 (default): one trial at a time. 2: after each velocity's first trial (which chooses
+        the window) the search evaluates two slopes at once (:meth:`SlopeSearch.propose_step`),
+        for a series that the others wait for, on two workers or more.
     """
 
     def __init__(self, velocities_m_s: Sequence[float], targets_N: Sequence[float],
@@ -663,7 +734,8 @@ class SequentialIdentification:
                  sigma0_Pa: float, initial_slope: float, delta: float, label: str = "mean",
                  max_evaluations: int = 14, alpha_max: float = 50.0,
                  fixed_window: bool = True,
-                 guide: SequentialIdentification | None = None) -> None:
+                 guide: SequentialIdentification | None = None,
+                 trials_per_step: int = 1) -> None:
         v = [float(x) for x in velocities_m_s]
         t = [float(x) for x in targets_N]
         if not v:
@@ -688,14 +760,19 @@ class SequentialIdentification:
         if guide is not None and list(guide.velocities_m_s) != v:
             raise ConfigError(f"guide: its velocities {guide.velocities_m_s} are not this "
                               f"series' {v}")
+        if trials_per_step not in (1, 2):
+            raise ConfigError(f"trials_per_step: must be 1 or 2, got {trials_per_step!r}")
         self.guide = guide
+        self.trials_per_step = int(trials_per_step)
         self.nodes: list[YieldNode] = []
         # results of the current velocity's trials, in the order they ran
         self._results: dict[float, dict[str, Any]] = {}
         # a guided series creates each node's search once the guide has that node
         self._search: SlopeSearch | None = (
             None if guide is not None else self._new_search(float(initial_slope)))
-        self._pending: tuple[float, dict[str, Any]] | None = None
+        # the current step's (alpha, spec) and the results fed so far, by index
+        self._pending: list[tuple[float, dict[str, Any]]] = []
+        self._step_results: dict[int, dict[str, Any]] = {}
 
     def _new_search(self, alpha_start: float,
                     log_sensitivity: float | None = None) -> SlopeSearch:
@@ -749,31 +826,39 @@ class SequentialIdentification:
         return PiecewiseLinearYield(pressure_Pa=tuple(p), yield_stress_Pa=tuple(s),
                                     final_slope=float(slope))
 
-    def pending_spec(self) -> dict[str, Any] | None:
-        """The spec of the next run, or None when the identification is finished."""
+    def pending_specs(self) -> list[dict[str, Any]]:
+        """The specs of the current step's runs; [] when finished or waiting for the guide."""
         if self.finished or self.waiting:
-            return None
-        if self._pending is None:
-            alpha = self._current_search().propose()
-            if alpha is None:  # pragma: no cover - a finished search is closed in feed()
+            return []
+        if not self._pending:
+            search = self._current_search()
+            # a velocity's first trial alone: it chooses the window its later trials share
+            width = self.trials_per_step if self._results or self._guide_node else 1
+            alphas = search.propose_step(width)
+            if not alphas:  # pragma: no cover - a finished search is closed in feed()
                 raise SimulationError("slope search finished without a node")
             i = len(self.nodes)
             # later trials: the first trial's window, and no record beyond it
             settings = windowed_settings(self.base_settings[i], self._window)
-            spec = reversed_spec(settings, self.material, self.trial_curve(alpha))
-            self._pending = (alpha, spec)
-        return self._pending[1]
+            self._pending = [(a, reversed_spec(settings, self.material, self.trial_curve(a)))
+                             for a in alphas]
+            self._step_results = {}
+        return [spec for _, spec in self._pending]
 
-    def feed(self, result: Mapping[str, Any]) -> None:
-        """Take the results of the run of :meth:`pending_spec`."""
-        if self._pending is None:
-            raise SimulationError(f"{self.label}: feed() without a pending run")
-        alpha, _ = self._pending
-        self._pending = None
-        force = run_force_N(result)
-        self._results[alpha] = dict(result)
+    def feed(self, result: Mapping[str, Any], index: int = 0) -> None:
+        """Take the results of the ``index``-th run of :meth:`pending_specs`; the search
+        moves on once every run of the step is in."""
+        if not 0 <= index < len(self._pending) or index in self._step_results:
+            raise SimulationError(f"{self.label}: feed() of run {index}, which is not pending")
+        self._step_results[index] = dict(result)
+        if len(self._step_results) < len(self._pending):
+            return
+        step = [(alpha, self._step_results[k]) for k, (alpha, _) in enumerate(self._pending)]
+        self._pending, self._step_results = [], {}
+        for alpha, res in step:
+            self._results[alpha] = res
         search = self._current_search()
-        search.feed(alpha, force)
+        search.feed_step([(alpha, run_force_N(res)) for alpha, res in step])
         if search.finished:
             self._close_node()
 
@@ -820,6 +905,18 @@ class SequentialIdentification:
         if not self.finished:
             raise SimulationError(f"{self.label}: the identification has not finished")
         return YieldIdentification(self.sigma0_Pa, tuple(self.nodes))
+
+
+@dataclass(frozen=True)
+class SeriesRun:
+    """Tag of the ``index``-th run of a step of series ``series`` in
+    :func:`identify_yield_curves`."""
+
+    series: str
+    index: int = 0
+
+    def __str__(self) -> str:
+        return self.series
 
 
 @dataclass(frozen=True)
@@ -879,39 +976,38 @@ def identify_yield_curves(
             raise ConfigError(f"{name}: its guide is not one of the problems")
     if set(after) - set(names):
         raise ConfigError(f"after: {sorted(set(after) - set(names))} are not problems")
-    in_flight: set[str] = set()
+    in_flight = dict.fromkeys(names, 0)  # runs of the series' current step not yet fed
     collected: dict[str, dict[int, dict[str, Any]]] = {}
 
     def ready_jobs() -> list[tuple[Any, dict[str, Any]]]:
         jobs = []
         for name in names:
-            if name in in_flight:
+            if in_flight[name]:
                 continue
-            spec = problems[name].pending_spec()
-            if spec is not None:
-                in_flight.add(name)
-                jobs.append((name, spec))
+            specs = problems[name].pending_specs()
+            in_flight[name] = len(specs)
+            jobs += [(SeriesRun(name, k), spec) for k, spec in enumerate(specs)]
         return jobs
 
     def on_result(tag: Any, result: dict[str, Any]) -> list[tuple[Any, dict[str, Any]]]:
         if isinstance(tag, FollowUpRun):
             collected[tag.series][tag.index] = result
             return []
-        in_flight.discard(tag)
-        problem = problems[tag]
-        problem.feed(result)
+        name = tag.series
+        in_flight[name] -= 1
+        problem = problems[name]
+        problem.feed(result, tag.index)
         jobs = ready_jobs()
-        if problem.finished and tag in after:
-            stage, specs_of = after[tag]
-            collected[tag] = {}
-            jobs += [(FollowUpRun(tag, stage, k), spec)
+        if problem.finished and name in after:
+            stage, specs_of = after[name]
+            collected[name] = {}
+            jobs += [(FollowUpRun(name, stage, k), spec)
                      for k, spec in enumerate(specs_of(problem.result()))]
         return jobs
 
     def priority(tag: Any) -> float:
-        if isinstance(tag, FollowUpRun):
-            return float(len(names) + names.index(tag.series))
-        return float(names.index(tag))
+        rank = names.index(tag.series)
+        return float(len(names) + rank if isinstance(tag, FollowUpRun) else rank)
 
     run(ready_jobs(), on_result, f"yield curve ({', '.join(problems)})", priority)
     unfinished = [name for name, p in problems.items() if not p.finished]
