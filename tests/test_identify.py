@@ -334,6 +334,38 @@ def test_two_slopes_a_step_keep_the_tightest_bracket():
     assert fresh.propose_step(2) == [1.0]
 
 
+def search_with_breaks(search, f, breaks_above, width=1):
+    """Run ``search`` on ``f``, whose runs break the grid (no force) above ``breaks_above``."""
+    while alphas := search.propose_step(width):
+        search.feed_step([(a, f(a)) for a in alphas if a <= breaks_above],
+                         [a for a in alphas if a > breaks_above])
+
+
+@pytest.mark.parametrize("width", [1, 2])
+def test_slope_search_keeps_short_of_slopes_that_broke_the_grid(width):
+    """As in the m = 20 identification of 2026-12-18 (275 m/s, slope 2.34: the time step
+    collapsed at H/d 1.79 in the window 1.71-2.0): a trial that gives no force is not the end
+    of the identification. The next slopes stay short of it, and the root below it is found;
+    a root beyond it ends the search after three broken trials, the best slope kept."""
+    f = lambda a: 1000.0 * a**2  # noqa: E731
+    # a sensitivity that underestimates the force's sends the second trial to 4 x 1.0
+    search = SlopeSearch(target_N=f(1.9), alpha_start=1.0, delta=0.01, log_sensitivity=0.5)
+    search_with_breaks(search, f, 2.0, width)
+    assert search.converged and abs(search.points[-1][0] / 1.9 - 1.0) < 0.01
+    assert search.broken and all(b > 2.0 for b in search.broken)
+    # after the first broken slope, no proposal reached it again
+    first_broken = search.broken[0]
+    assert all(a < first_broken for a, _ in search.points)
+    beyond = SlopeSearch(target_N=f(3.0), alpha_start=1.0, delta=0.01, log_sensitivity=0.5)
+    search_with_breaks(beyond, f, 2.0, width)
+    assert not beyond.converged and "broke the grid" in beyond.status
+    assert len(beyond.broken) == 3 and beyond.best[0] <= 2.0
+    # the very first trial broke: the next is a step down from it
+    fresh = SlopeSearch(target_N=f(1.0), alpha_start=2.5, delta=0.01)
+    fresh.feed_broken(2.5)
+    assert fresh.propose() == pytest.approx(2.5 / fresh.min_step)
+
+
 def test_slope_search_rejects_bad_input():
     with pytest.raises(ConfigError, match="delta"):
         SlopeSearch(target_N=1.0, alpha_start=1.0, delta=1.5)
@@ -440,6 +472,36 @@ def test_sequential_with_two_trials_a_step_recovers_the_nodes(tmp_path):
     with pytest.raises(ConfigError, match="trials_per_step"):
         SequentialIdentification(VELOCITIES, targets, base, mat, sigma0_Pa=0.01e6,
                                  initial_slope=1.0, delta=delta, trials_per_step=3)
+
+
+def test_sequential_goes_on_past_a_trial_that_broke_the_grid(tmp_path):
+    """A windowed trial with no force (its run broke before half its window) is recorded as
+    broken, the search keeps short of its slope, and the node is found; the node lists it."""
+    delta = 1e-3
+    velocities = (100.0, 275.0)
+    base = [reversed_settings(v, cells_per_radius=4) for v in velocities]
+    p100 = face_pressure(1720.0, 100.0)
+    # the first node's root at slope 1.5 (sigma = sigma0 + 1.5 p): above the start, 1.0
+    targets = [AREA * (p100 + K_YIELD * (0.01e6 + 1.5 * p100)), true_force(275.0)]
+
+    def worker(spec, run_dir):
+        res = fake_worker(spec, run_dir)
+        curve = spec["settings"]["material"]["yield_curve"]
+        if res["window_force_N"] is not None and curve.get("final_slope", 0.0) > 1.8:
+            res.update(window_force_N=None, window_face_pressure_Pa=None,
+                       failure="time step collapsed (stand-in)")
+        return res
+
+    ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
+                                     sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta)
+    ident._current_search().log_sensitivity = 0.3  # the second trial overshoots to 4 x 1.0
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache", worker))
+    first = out["mean"].nodes[0]
+    assert first.converged and first.broken_slopes and min(first.broken_slopes) > 1.8
+    assert first.runs == len(first.trials) + len(first.broken_slopes)
+    assert first.to_dict()["broken_trial_slopes"] == list(first.broken_slopes)
+    assert first.slope == pytest.approx(1.5, rel=delta)
+    assert all(a <= 1.8 for a, _ in first.trials)
 
 
 def test_guided_start_is_exact_on_a_power_law():

@@ -96,7 +96,10 @@ class _Runs:
                          "peak_force_N": res.get("peak_force_N"),
                          "quasistationary_force_N": res.get("quasistationary_force_N"),
                          "mean_face_pressure_Pa": res.get("mean_face_pressure_Pa"),
-                         "plateau_found": res.get("plateau_found")})
+                         "plateau_found": res.get("plateau_found"),
+                         # what the run cost (None for a worker that does not say)
+                         "cfl": s.get("cfl"), "cycles": res.get("cycles"),
+                         "wall_time_s": res.get("wall_time_s")})
 
     def __call__(self, specs: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
         from soilpen.identify.runner import run_many

@@ -76,6 +76,7 @@ __all__ = [
     "reversed_spec",
     "reversed_worker",
     "run_force_N",
+    "usable_force_N",
     "windowed_settings",
 ]
 
@@ -219,17 +220,29 @@ def windowed_settings(settings: Mapping[str, Any],
     return out
 
 
-def run_force_N(result: Mapping[str, Any]) -> float:
+def usable_force_N(result: Mapping[str, Any]) -> float | None:
     """The force a reversed run gives the identification [N]: ``window_force_N`` when the run
     was averaged over a given H/d window (``force_window_depth_ratio``), else its plateau
-    rule's ``quasistationary_force_N``."""
+    rule's ``quasistationary_force_N``; None when the run has none (it broke too early:
+    before half its window, or before half its final depth without a plateau)."""
     windowed = result.get("force_window_depth_ratio") is not None
-    key = "window_force_N" if windowed else "quasistationary_force_N"
-    value = result.get(key)
+    value = result.get("window_force_N" if windowed else "quasistationary_force_N")
     if value is None or not math.isfinite(float(value)) or float(value) <= 0.0:
-        raise SimulationError(f"a reversed run returned no usable {key} ({value!r}); "
-                              f"plateau: {result.get('plateau_reason')!r}")
+        return None
     return float(value)
+
+
+def run_force_N(result: Mapping[str, Any]) -> float:
+    """:func:`usable_force_N`, an error naming the run's failure where there is none."""
+    value = usable_force_N(result)
+    if value is None:
+        windowed = result.get("force_window_depth_ratio") is not None
+        key = "window_force_N" if windowed else "quasistationary_force_N"
+        raise SimulationError(f"a reversed run returned no usable {key} "
+                              f"({result.get(key)!r}); plateau: "
+                              f"{result.get('plateau_reason')!r}; failure: "
+                              f"{result.get('failure')!r}")
+    return value
 
 
 def _trial_window(result: Mapping[str, Any]) -> tuple[float, float] | None:
@@ -317,7 +330,9 @@ class SlopeSearch:
     slope_tolerance: float = 1e-9
     log_sensitivity: float | None = None
     max_log_sensitivity: float = 8.0
+    max_broken: int = 3
     points: list[tuple[float, float]] = field(default_factory=list)
+    broken: list[float] = field(default_factory=list)
     status: str = "running"
     _lo: tuple[float, float] | None = None  # (alpha, g < 0)
     _hi: tuple[float, float] | None = None  # (alpha, g > 0)
@@ -373,6 +388,48 @@ class SlopeSearch:
     def propose(self) -> float | None:
         if self.finished:
             return None
+        return self._clear_of_broken(self._aim())
+
+    def _clear_of_broken(self, x: float) -> float:
+        """``x`` kept short of the slopes whose runs broke the grid (:meth:`feed_broken`): a
+        proposal at or beyond one (seen from the best evaluated slope) goes to the geometric
+        middle between it and the nearest evaluated slope on this side. With no slope
+        evaluated yet, a step of ``min_step`` down from the lowest broken one (a steep yield
+        curve is what crushes the cells at the rim)."""
+        if not self.broken:
+            return x
+        if not self.points:
+            return min(self.broken) / self.min_step
+        best = self.best[0]
+        for _ in range(len(self.broken)):
+            moved = False
+            for b in self.broken:
+                if b > best and x >= b:
+                    below = max(a for a, _ in self.points if a < b)
+                    x = math.sqrt(below * b) if below > 0.0 else 0.5 * b
+                    moved = True
+                elif b < best and x <= b:
+                    above = min(a for a, _ in self.points if a > b)
+                    x = math.sqrt(b * above) if b > 0.0 else 0.5 * above
+                    moved = True
+            if not moved:
+                break
+        return x
+
+    def feed_broken(self, alpha: float) -> None:
+        """Record a slope whose run gave no usable force (the grid broke before half its
+        window). Later proposals keep short of it; ``max_broken`` of them end the search
+        (the best evaluated slope kept)."""
+        self.broken.append(float(alpha))
+        if self.finished:
+            return
+        if len(self.broken) >= self.max_broken:
+            slopes = ", ".join(f"{b:.4g}" for b in self.broken)
+            self.status = f"{len(self.broken)} trials broke the grid (slopes {slopes})"
+        elif len(self.points) + len(self.broken) >= self.max_evaluations:
+            self.status = f"not converged after {self.max_evaluations} runs"
+
+    def _aim(self) -> float:
         if not self.points:
             return self.alpha_start
         if self._lo is not None and self._hi is not None:
@@ -422,41 +479,51 @@ class SlopeSearch:
         nine runs at one node); before a bracket, the secant's step taken twice, the second
         time at most by a factor 1.5 (if the aim falls short, as where the force flattens,
         the second slope brackets the root). The
-        very first trial and the ends of the range (alpha = 0, ``alpha_max``) are alone."""
+        very first trial and the ends of the range (alpha = 0, ``alpha_max``) are alone, and
+        so is a slope whose second would lie towards one whose run broke the grid."""
         if self.finished:
             return []
         first = self.propose()
         if width < 2 or not self.points or first <= 0.0 or first >= self.alpha_max:
             return [first]
-        if self._lo is not None and self._hi is not None:
-            lo, hi = sorted((self._lo[0], self._hi[0]))
-            if lo > 0.0:
-                left, right = math.log(first / lo), math.log(hi / first)
-                second = math.sqrt(lo * first) if left > right else math.sqrt(first * hi)
-            else:
-                second = 0.5 * (lo + first) if first - lo > hi - first else 0.5 * (first + hi)
-        else:
-            last = self.points[-1][0]
-            if last <= 0.0:
-                return [first]
-            # the step once more, but at most 1.5 times beyond the aim
-            log_step = math.log(first / last)
-            second = first * math.exp(math.copysign(min(abs(log_step), math.log(1.5)),
-                                                    log_step))
-            second = min(second, self.alpha_max)
-            if second < 1e-3:
-                second = 0.0
+        second = self._second_of_step(first)
+        if any((second - first) * (b - first) > 0.0 for b in self.broken):
+            return [first]  # no hedge towards slopes whose runs broke the grid
         if abs(second - first) <= 1e-9 * max(first, 1e-12) or any(
                 second == a for a, _ in self.points):
             return [first]
         return [first, second]
 
-    def feed_step(self, points: Sequence[tuple[float, float]]) -> None:
-        """Record the ``(alpha, force_N)`` of one step of :meth:`propose_step`. Within the
-        tolerance: the nearest of them ends the search (the others are kept as evaluated).
-        Else the one farther from the target is fed first, so that the bracket ends on the
-        nearer (both below: the larger slope; both above: the smaller one); a point left over
-        after the search has ended (a jump, the range's end) is kept as evaluated."""
+    def _second_of_step(self, first: float) -> float:
+        if self._lo is not None and self._hi is not None:
+            lo, hi = sorted((self._lo[0], self._hi[0]))
+            if lo > 0.0:
+                left, right = math.log(first / lo), math.log(hi / first)
+                return math.sqrt(lo * first) if left > right else math.sqrt(first * hi)
+            return 0.5 * (lo + first) if first - lo > hi - first else 0.5 * (first + hi)
+        last = self.points[-1][0]
+        if last <= 0.0:
+            return first
+        # the step once more, but at most 1.5 times beyond the aim
+        log_step = math.log(first / last)
+        second = first * math.exp(math.copysign(min(abs(log_step), math.log(1.5)), log_step))
+        second = min(second, self.alpha_max)
+        return 0.0 if second < 1e-3 else second
+
+    def feed_step(self, points: Sequence[tuple[float, float]],
+                  broken: Sequence[float] = ()) -> None:
+        """Record the ``(alpha, force_N)`` of one step of :meth:`propose_step`, and the slopes
+        of the step whose runs broke the grid (:meth:`feed_broken`, after the others). Within
+        the tolerance: the nearest of them ends the search (the others are kept as
+        evaluated). Else the one farther from the target is fed first, so that the bracket
+        ends on the nearer (both below: the larger slope; both above: the smaller one); a
+        point left over after the search has ended (a jump, the range's end) is kept as
+        evaluated."""
+        self._feed_evaluated(points)
+        for alpha in broken:
+            self.feed_broken(alpha)
+
+    def _feed_evaluated(self, points: Sequence[tuple[float, float]]) -> None:
         pts = sorted(((float(a), float(f)) for a, f in points),
                      key=lambda pt: -abs(self._g(pt[1])))
         if any(abs(self._g(f)) < self.delta for _, f in pts):
@@ -522,7 +589,7 @@ class SlopeSearch:
             self.status = "force too high even with zero slope"
         elif g < 0.0 and alpha >= self.alpha_max:
             self.status = f"force too low even with slope alpha_max = {self.alpha_max:g}"
-        if not self.finished and len(self.points) >= self.max_evaluations:
+        if not self.finished and len(self.points) + len(self.broken) >= self.max_evaluations:
             self.status = f"not converged after {self.max_evaluations} runs"
 
 
@@ -616,6 +683,9 @@ class YieldNode:
     window_depth_ratio : (float, float) or None
         The H/d window every trial at this velocity after the first was averaged over (the
         first trial's plateau or estimate window); None when each trial had its own.
+    broken_slopes : tuple of float
+        Slopes whose runs broke the grid before half their window (no force; not in
+        ``trials``, counted in ``runs``).
     """
 
     velocity_m_s: float
@@ -631,6 +701,7 @@ class YieldNode:
     plateau_found: bool
     trials: tuple[tuple[float, float], ...]
     window_depth_ratio: tuple[float, float] | None = None
+    broken_slopes: tuple[float, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"velocity_m_s": self.velocity_m_s, "target_force_N": self.target_force_N,
@@ -640,7 +711,8 @@ class YieldNode:
                 "status": self.status, "runs": self.runs, "plateau_found": self.plateau_found,
                 "trials_slope_force_N": [list(t) for t in self.trials],
                 "window_depth_ratio": (None if self.window_depth_ratio is None
-                                       else list(self.window_depth_ratio))}
+                                       else list(self.window_depth_ratio)),
+                "broken_trial_slopes": list(self.broken_slopes)}
 
 
 @dataclass(frozen=True)
@@ -805,9 +877,10 @@ class SequentialIdentification:
         guide_node = self._guide_node
         if guide_node is not None:
             return guide_node.window_depth_ratio
-        if not (self.fixed_window and self._results):
+        usable = [r for r in self._results.values() if usable_force_N(r) is not None]
+        if not (self.fixed_window and usable):
             return None
-        return _trial_window(next(iter(self._results.values())))
+        return _trial_window(usable[0])
 
     def _current_search(self) -> SlopeSearch:
         if self._search is None:  # guided: start from what the guide found at this velocity
@@ -857,22 +930,31 @@ class SequentialIdentification:
         self._pending, self._step_results = [], {}
         for alpha, res in step:
             self._results[alpha] = res
+        forces = [(alpha, usable_force_N(res)) for alpha, res in step]
         search = self._current_search()
-        search.feed_step([(alpha, run_force_N(res)) for alpha, res in step])
+        # a trial whose run broke before half its window gives no force: the search keeps
+        # short of its slope instead of the whole identification stopping
+        search.feed_step([(a, f) for a, f in forces if f is not None],
+                         [a for a, f in forces if f is None])
         if search.finished:
             self._close_node()
 
     def _close_node(self) -> None:
         search = self._current_search()
+        i = len(self.nodes)
+        if not search.points:
+            raise SimulationError(
+                f"{self.label}: every trial at {self.velocities_m_s[i]:g} m/s broke the grid "
+                f"before half its window (slopes {', '.join(f'{b:.4g}' for b in search.broken)}"
+                f"); the failures are in the run folders of the cache")
         alpha, force = search.best if not search.converged else search.points[-1]
         result = self._results[alpha]
-        i = len(self.nodes)
         windowed = result.get("force_window_depth_ratio") is not None
         p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
         # a windowed run's plateau rule saw only the window: the verdict of the run that
         # chose the window stands (the first trial's, or the guide's)
         guide_node = self._guide_node
-        first = next(iter(self._results.values()))
+        first = next(r for r in self._results.values() if usable_force_N(r) is not None)
         plateau_found = (guide_node.plateau_found if guide_node is not None
                          else bool((first if windowed else result).get("plateau_found")))
         if p is None or not math.isfinite(float(p)):
@@ -890,9 +972,10 @@ class SequentialIdentification:
             velocity_m_s=self.velocities_m_s[i], target_force_N=self.targets_N[i],
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
             slope=alpha, pressure_Pa=p, yield_stress_Pa=s_prev + alpha * (p - p_prev),
-            converged=search.converged, status=search.status, runs=len(search.points),
+            converged=search.converged, status=search.status,
+            runs=len(search.points) + len(search.broken),
             plateau_found=plateau_found, trials=tuple(search.points),
-            window_depth_ratio=self._window))
+            window_depth_ratio=self._window, broken_slopes=tuple(search.broken)))
         self._results = {}
         if self.guide is not None:
             self._search = None  # the next node's search starts from the guide's next node
