@@ -7,10 +7,12 @@
    Student-t intervals of the quasistationary and peak forces of one (head, diameter) series;
 2. shock adiabat A, b from the peak forces (:mod:`soilpen.identify.adiabat`): the 1D estimate,
    refined by short simulations on the same grid; the soil of all later runs uses it;
-3. sequential yield identification (:mod:`soilpen.identify.yield_curve`) for the means and,
-   concurrently, for the lower and upper ends of the intervals (the error corridor);
+3. sequential yield identification (:mod:`soilpen.identify.yield_curve`) for the means
+   (two slopes a step) and, concurrently, for the lower and upper ends of the intervals (the
+   error corridor), each of their nodes guided by the mean's at that velocity;
 4. the saturating, two-link and linear forms fitted to the nodes, and their objectives
-   ``sum |F_i - F*_i| / |F*_i|`` recomputed by simulation (one concurrent batch);
+   ``sum |F_i - F*_i| / |F*_i|`` recomputed by simulation (started as soon as the mean
+   series has finished, beside the corridor's last searches);
 5. ``DIR/yield_curve.csv``, ``DIR/fig2_quasistationary_force.png``,
    ``DIR/fig3_yield_curve.png`` and, last, ``DIR/summary.json``.
 

@@ -14,9 +14,10 @@ on the impacted face over the plateau of that run (``mean_face_pressure_Pa``), a
 The slope is found by a bracketing root finder with a tolerance (:class:`SlopeSearch`: a secant
 search for a bracket, then the Illinois variant of regula falsi), not by a fixed number of
 trials. Every evaluation is one reversed-experiment run. The search is written as a state
-machine (``propose`` / ``feed``) so that several independent identifications -- the mean data and
-the two ends of the confidence intervals -- advance together, each starting its next run as
-soon as its last one has finished (:func:`identify_yield_curves`).
+machine (``propose`` / ``feed``, or two slopes a step: ``propose_step`` / ``feed_step``) so
+that several identifications -- the mean data and the two ends of the confidence intervals,
+whose searches start from what the mean found at each velocity -- advance together, each
+starting its next run as soon as it is known (:func:`identify_yield_curves`).
 
 Then three forms are fitted to the nodes by least squares on sigma, each residual relative to
 its node's sigma (the nodes span 0.01 to some 400 MPa, and the objective below weighs every
