@@ -504,6 +504,27 @@ def test_sequential_goes_on_past_a_trial_that_broke_the_grid(tmp_path):
     assert all(a <= 1.8 for a, _ in first.trials)
 
 
+def test_a_fitted_form_whose_run_broke_has_no_objective(tmp_path):
+    """A fitted form's run that gives no force (its grid broke early): that form has no
+    objective and a warning says so; the identification's files are all written."""
+    data = make_dataset(tmp_path)
+
+    def worker(spec, run_dir):
+        res = fake_worker(spec, run_dir)
+        curve = spec["settings"]["material"]["yield_curve"]
+        if curve["form"] == "saturating" and spec["settings"]["velocity_m_s"] == 335.0:
+            res.update(window_force_N=None, quasistationary_force_N=None,
+                       failure="time step collapsed (stand-in)")
+        return res
+
+    summary = identify_dataset(data, tmp_path / "out", cells_per_radius=4, delta=1e-2,
+                               scheduler_address="synchronous", worker=worker)
+    assert summary["fitted_forms"]["saturating"]["objective"] is None
+    assert summary["fitted_forms"]["linear"]["objective"] is not None
+    assert any("saturating" in w and "335" in w for w in summary["warnings"])
+    assert (tmp_path / "out" / "fig2_quasistationary_force.png").exists()
+
+
 def test_guided_start_is_exact_on_a_power_law():
     """The guide's trials on F = c alpha^3: log-log interpolation and extrapolation along the
     local sensitivity both land on the root itself; the extrapolation is capped."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from soilpen.errors import MeshFailureError
-from soilpen.identify.yield_curve import reversed_settings
+from soilpen.identify.yield_curve import reversed_settings, trial_worker, usable_force_N
 from soilpen.scenarios.reversed import ReversedSettings
 from soilpen.scenarios.reversed_worker import reversed_spec, reversed_worker, usable_after_failure
 
@@ -58,6 +58,20 @@ def test_an_early_failure_is_raised(full_run, tmp_path):
         reversed_worker(_spec(max_cycles=max(1, full_run["cycles"] // 10)), tmp_path)
     # the partial folder is written all the same, and says why it stopped
     assert (tmp_path / "summary.json").exists()
+
+
+def test_the_identifications_worker_returns_an_early_failure_with_no_force(full_run, tmp_path):
+    """trial_worker: the same early failure is a result with no force (a broken trial of
+    the slope search), the failure named, the partial record kept."""
+    results = trial_worker(_spec(max_cycles=max(1, full_run["cycles"] // 10)), tmp_path)
+    assert results["completed"] is False and "cycles" in results["failure"]
+    assert results["quasistationary_force_N"] is None and results["window_force_N"] is None
+    assert results["mean_face_pressure_Pa"] is None
+    assert usable_force_N(results) is None
+    assert (tmp_path / "history.nc").exists()
+    # a run that gives its force is passed through as reversed_worker returns it
+    late = trial_worker(_spec(max_cycles=full_run["cycles"] - 5), tmp_path / "late")
+    assert usable_force_N(late) == pytest.approx(full_run["quasistationary_force_N"], rel=1e-9)
 
 
 def test_usable_after_failure_needs_the_plateau_window_or_half_the_record():

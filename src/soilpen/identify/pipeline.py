@@ -50,8 +50,8 @@ from soilpen.identify.yield_curve import (
     objective,
     reversed_settings,
     reversed_spec,
-    reversed_worker,
-    run_force_N,
+    trial_worker,
+    usable_force_N,
     windowed_settings,
 )
 from soilpen.soil.model import GrigoryanSoil, LinearYield
@@ -246,7 +246,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         Run cache; default ``out_dir/cache``.
     worker : callable, optional
         Forward model ``worker(spec, run_dir) -> results``; default
-        :func:`soilpen.identify.yield_curve.reversed_worker`.
+        :func:`soilpen.identify.yield_curve.trial_worker` (a run whose grid broke too early
+        gives no force: a broken trial, not the end of the identification).
     max_evaluations : int
         Runs allowed per slope search.
     settings_overrides : mapping, optional
@@ -290,7 +291,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
 
     # one local cluster for the whole identification (not one per batch), or the address
     with shared_scheduler(scheduler_address, n_workers) as address:
-        runs = _Runs(worker or reversed_worker, cache, address, progress)
+        runs = _Runs(worker or trial_worker, cache, address, progress)
 
         # --- shock adiabat from the peak forces
         adiabat: dict[str, Any] | None = None
@@ -371,9 +372,13 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     n = len(velocities)
     fitted: dict[str, Any] = {}
     for k, name in enumerate(FORMS):
-        forces = [run_force_N(r) for r in results[k * n:(k + 1) * n]]
+        forces = [usable_force_N(r) for r in results[k * n:(k + 1) * n]]
+        broke = [v for v, f in zip(velocities, forces, strict=True) if f is None]
+        if broke:  # no objective rather than no identification
+            warnings.append(f"fitted form {name}: the run at {', '.join(f'{v:g}' for v in broke)}"
+                            " m/s broke the grid before half its window; no objective")
         fitted[name] = {"parameters": forms[name].model_dump(),
-                        "objective": objective(forces, qs.mean_N),
+                        "objective": (None if broke else objective(forces, qs.mean_N)),
                         "quasistationary_force_N": forces,
                         "node_objective": objective(
                             evaluate_yield(forms[name], mean.pressure_Pa[1:]),
@@ -470,7 +475,9 @@ def _plot(summary: Mapping[str, Any], out: Path) -> list[Path]:
     for name, fit in summary["fitted_forms"].items():
         ls, label = styles.get(name, (":", name))
         f = arr(fit["quasistationary_force_N"])
-        ax.plot(v, f / scale, ls, label=f"{label} (objective {fit['objective']:.3f})")
+        obj = fit.get("objective")
+        ax.plot(v, f / scale, ls, label=f"{label} (objective "
+                f"{'-' if obj is None else format(obj, '.3f')})")
     if np.all(np.isfinite(lo)):
         # the corridor of the data (ends of the 95 % intervals), not the identification's
         ax.plot(v, lo / scale, ":", color="grey", label="data corridor (95 % ends)")

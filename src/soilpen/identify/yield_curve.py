@@ -40,6 +40,7 @@ import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,7 @@ __all__ = [
     "reversed_spec",
     "reversed_worker",
     "run_force_N",
+    "trial_worker",
     "usable_force_N",
     "windowed_settings",
 ]
@@ -219,6 +221,25 @@ def windowed_settings(settings: Mapping[str, Any],
         out["force_window_depth_ratio"] = list(window)
         out["final_depth_ratio"] = window[1]
     return out
+
+
+def trial_worker(spec: Mapping[str, Any], run_dir: str | Path) -> dict[str, Any]:
+    """The identification's forward model: :func:`reversed_worker`, and a run whose grid
+    broke too early to give a force returns its record's results with no force
+    (``quasistationary_force_N``, ``window_force_N`` and the pressures None, ``failure`` its
+    message) instead of raising: the slope search records it as a broken trial and keeps
+    short of its slope (:meth:`SlopeSearch.feed_broken`). Its folder keeps the partial
+    history and the last good state, as :func:`reversed_worker` writes them."""
+    from soilpen.errors import MeshFailureError
+    from soilpen.io.results import read_summary
+
+    try:
+        return reversed_worker(spec, run_dir)
+    except MeshFailureError:
+        results = dict(read_summary(run_dir)["results"])
+    results.update(quasistationary_force_N=None, window_force_N=None,
+                   mean_face_pressure_Pa=None, window_face_pressure_Pa=None)
+    return results
 
 
 def usable_force_N(result: Mapping[str, Any]) -> float | None:
