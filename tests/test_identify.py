@@ -885,6 +885,10 @@ def test_cli_identify_passes_options(tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     assert seen["settings_overrides"] == {"grading": 1.05}
     assert "cfl" not in seen  # the pipeline's default (IDENTIFICATION_CFL)
+    assert seen["mean_trials_per_step"] == 1
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--mean-trials-per-step", "2"])
+    assert result.exit_code == 0 and seen["mean_trials_per_step"] == 2
     result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
                                      "--grading", "2"])
     assert result.exit_code == 2 and "grading" in result.output

@@ -809,6 +809,9 @@ def identify(
     cfl: Annotated[float | None, typer.Option(
         "--cfl", help="Courant number of the quasistationary runs, 0 < cfl <= 1 (default "
         "0.6; the adiabat's short runs keep 0.4).")] = None,
+    mean_trials_per_step: Annotated[int, typer.Option(
+        "--mean-trials-per-step", min=1, max=2, help="Slopes the mean series' search "
+        "evaluates at once after each velocity's first trial (1: one at a time).")] = 1,
 ) -> None:
     """Identify the shock adiabat and the yield curve sigma_y(p) from reversed experiments.
 
@@ -826,7 +829,7 @@ def identify(
             summary = run(data, out, cells_per_radius=cells_per_radius, delta=delta,
                           scheduler_address=scheduler, progress=progress,
                           settings_overrides=_given(grading=grading) or None,
-                          **_given(cfl=cfl))
+                          mean_trials_per_step=mean_trials_per_step, **_given(cfl=cfl))
         table = {"adiabat_A_m_s": (summary.get("adiabat") or {}).get("intercept_m_s"),
                  "adiabat_b": (summary.get("adiabat") or {}).get("slope"),
                  "runs_distinct": summary.get("runs_distinct")}

@@ -8,7 +8,7 @@
 2. shock adiabat A, b from the peak forces (:mod:`soilpen.identify.adiabat`): the 1D estimate,
    refined by short simulations on the same grid; the soil of all later runs uses it;
 3. sequential yield identification (:mod:`soilpen.identify.yield_curve`) for the means
-   (two slopes a step) and, concurrently, for the lower and upper ends of the intervals (the
+   and, concurrently, for the lower and upper ends of the intervals (the
    error corridor), each of their nodes guided by the mean's at that velocity;
 4. the saturating, two-link and linear forms fitted to the nodes, and their objectives
    ``sum |F_i - F*_i| / |F*_i|`` recomputed by simulation (started as soon as the mean
@@ -192,7 +192,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                      sigma0_Pa: float = 0.01e6, initial_slope: float = 1.0,
                      identify_adiabat: bool = True, adiabat_iterations: int = 1,
                      corridor: bool = True, cfl: float = IDENTIFICATION_CFL,
-                     mean_trials_per_step: int = 2,
+                     mean_trials_per_step: int = 1,
                      cache_dir: str | Path | None = None,
                      worker: Callable | None = None, n_workers: int = 2,
                      max_evaluations: int = 14,
@@ -239,9 +239,10 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         (0.6, docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
     mean_trials_per_step : int
         Slopes the mean series' search evaluates at once after each velocity's first trial
-        (``SequentialIdentification.trials_per_step``): 2 (default) keeps a second worker
-        busy while the corridor, which waits for the mean's nodes, has nothing to run; 1: one
-        at a time, as the paper's procedure reads.
+        (``SequentialIdentification.trials_per_step``): 1 (default), one at a time, as the
+        paper's procedure reads; 2 keeps a second worker busy while the corridor, which waits
+        for the mean's nodes, has nothing to run (it takes another path through the searches:
+        on the bundled data at m = 20 it measured slower, docs/identification.md).
     cache_dir : path-like, optional
         Run cache; default ``out_dir/cache``.
     worker : callable, optional
