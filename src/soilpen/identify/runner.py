@@ -704,11 +704,13 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         futures: dict[Any, tuple[str, dict[str, Any]]] = {}
         completed = as_completed()
 
-        def slots() -> int:  # read each time: a cluster's workers may come and go
+        def slots() -> int:  # read at each hand-over: a cluster's workers may come and go
             return max(1, sum(client.nthreads().values()))
 
         def submit() -> None:
-            while to_start and len(futures) < slots():
+            free = slots() - len(futures)
+            while to_start and free > 0:
+                free -= 1
                 _, _, digest, spec = heapq.heappop(to_start)
                 future = _submit(client, func, spec, cache.prepare(spec), label, digest)
                 futures[future] = (digest, spec)
@@ -718,7 +720,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         try:
             for future in completed:
                 digest, spec = futures.pop(future)
-                running = min(slots(), len(futures))
+                running = len(futures)  # never more than the threads at the last hand-over
                 if future.status != "finished":
                     book.failed(digest, _future_error(future), 0)
                     book.raise_failures()

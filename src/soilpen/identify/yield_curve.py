@@ -77,7 +77,6 @@ __all__ = [
     "reversed_settings",
     "reversed_spec",
     "reversed_worker",
-    "run_force_N",
     "trial_worker",
     "usable_force_N",
     "windowed_settings",
@@ -252,19 +251,6 @@ def usable_force_N(result: Mapping[str, Any]) -> float | None:
     if value is None or not math.isfinite(float(value)) or float(value) <= 0.0:
         return None
     return float(value)
-
-
-def run_force_N(result: Mapping[str, Any]) -> float:
-    """:func:`usable_force_N`, an error naming the run's failure where there is none."""
-    value = usable_force_N(result)
-    if value is None:
-        windowed = result.get("force_window_depth_ratio") is not None
-        key = "window_force_N" if windowed else "quasistationary_force_N"
-        raise SimulationError(f"a reversed run returned no usable {key} "
-                              f"({result.get(key)!r}); plateau: "
-                              f"{result.get('plateau_reason')!r}; failure: "
-                              f"{result.get('failure')!r}")
-    return value
 
 
 def _trial_window(result: Mapping[str, Any]) -> tuple[float, float] | None:
@@ -883,8 +869,7 @@ class SequentialIdentification:
     @property
     def waiting(self) -> bool:
         """True while a guided series waits for its guide's node at the current velocity."""
-        return (not self.finished and self.guide is not None
-                and len(self.guide.nodes) <= len(self.nodes))
+        return not self.finished and self.guide is not None and self._guide_node is None
 
     @property
     def _guide_node(self) -> YieldNode | None:
@@ -899,10 +884,15 @@ class SequentialIdentification:
         guide_node = self._guide_node
         if guide_node is not None:
             return guide_node.window_depth_ratio
-        usable = [r for r in self._results.values() if usable_force_N(r) is not None]
-        if not (self.fixed_window and usable):
+        first = self._first_usable()
+        if not (self.fixed_window and first is not None):
             return None
-        return _trial_window(usable[0])
+        return _trial_window(first)
+
+    def _first_usable(self) -> dict[str, Any] | None:
+        """The current velocity's first trial that gave a force (its window is the one the
+        later trials share), or None."""
+        return next((r for r in self._results.values() if usable_force_N(r) is not None), None)
 
     def _current_search(self) -> SlopeSearch:
         if self._search is None:  # guided: start from what the guide found at this velocity
@@ -976,7 +966,7 @@ class SequentialIdentification:
         # a windowed run's plateau rule saw only the window: the verdict of the run that
         # chose the window stands (the first trial's, or the guide's)
         guide_node = self._guide_node
-        first = next(r for r in self._results.values() if usable_force_N(r) is not None)
+        first = self._first_usable()
         plateau_found = (guide_node.plateau_found if guide_node is not None
                          else bool((first if windowed else result).get("plateau_found")))
         if p is None or not math.isfinite(float(p)):
