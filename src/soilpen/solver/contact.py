@@ -10,8 +10,9 @@ handles pressures far above the yield stress), done node by node:
   would carry it into the head during the stage is constrained: its normal velocity is set so
   that it lands exactly on the surface, ``U.n = V_head.n - gap / dt`` (the gap-closing form: it
   gives first contact, sliding on a curved surface and re-contact without any penetration);
-* tangentially, Coulomb friction: the node sticks to the head when the tangential force needed
-  is at most ``mu N``; otherwise it slides with the tangential force ``mu N`` opposing the slip;
+* tangentially, Coulomb friction: the node sticks to the head when it presses on the head and
+  the tangential force needed is at most ``mu N``; otherwise it slides with the tangential
+  force ``mu N`` opposing the slip;
 * the node is released (free, zero contact force) when the normal force of the constrained
   solution would be tensile.
 
@@ -133,9 +134,9 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
         fz = mrz * ur + mzz * uz - bz
         n_force = fr * nr + fz * nz
         t_force = fr * tr + fz * tz
-        if n_force < 0.0:
-            continue  # the soil would pull on the head: released
-        if abs(t_force) > mu * n_force:
+        # stuck only if the soil presses on the head and friction can hold it; otherwise it
+        # slides (and is released below if even sliding it would pull on the head)
+        if n_force < 0.0 or abs(t_force) > mu * n_force:
             # slide: tangential force -s mu N opposes the slip, s = sign of the relative
             # tangential velocity, taken from the frictionless solution
             mnn = nr * (mrr * nr + mrz * nz) + nz * (mrz * nr + mzz * nz)
