@@ -99,7 +99,12 @@ def test_uniform_grid_settings_dump_without_grading_so_old_digests_hold():
     plain = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10)
     rezone = {"rezone_every", "rezone_weight", "rezone_size_ratio", "rezone_sweeps"}
     assert set(plain.model_dump(mode="json")) == (set(ReversedSettings.model_fields)
-                                                  - {"grading"} - rezone)
+                                                  - {"grading", "time_integration"} - rezone)
+    # so is the one-step cycle (time_integration, later still): in the dump only when chosen
+    one_step = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10,
+                                time_integration="hancock")
+    assert one_step.model_dump(mode="json")["time_integration"] == "hancock"
+    assert ReversedSettings(**one_step.model_dump()) == one_step
     # the rezoning options came later still, and are out of the dump while it is off; with it
     # on, all of them are in
     ale = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10, rezone_every=5)

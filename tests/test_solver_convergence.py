@@ -43,7 +43,7 @@ def _pulse(z, t, c_l):
 
 
 def pulse_l1_error(cells: int, second_order: bool, axisymmetric: bool = True,
-                   cfl: float = 0.4) -> float:
+                   cfl: float = 0.4, time_integration: str = "midpoint") -> float:
     """L1 error of u_z at T = 0.3 m / c_L, relative to A w [-]."""
     m, c_l = _elastic_copper()
     h = LENGTH_M / cells
@@ -53,7 +53,9 @@ def pulse_l1_error(cells: int, second_order: bool, axisymmetric: bool = True,
                          ("z_min", (0.0, 1.0)), ("z_max", (0.0, 1.0))):
         bc.slip(grid.boundary_nodes(side), normal, 0.0)
     s = Solver(grid=grid, material=m.to_array(), hydrodynamic=False, boundary=bc,
-               axisymmetric=axisymmetric, numerics=Numerics(cfl=cfl, second_order=second_order))
+               axisymmetric=axisymmetric,
+               numerics=Numerics(cfl=cfl, second_order=second_order,
+                                 time_integration=time_integration))
     # Lagrangian coordinate: the initial cell centres (the displacement is ~1e-6 m)
     z = s.geometry.centre_z.copy()
     s.set_velocity(0.0, _pulse(z, 0.0, c_l))

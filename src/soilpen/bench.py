@@ -29,7 +29,8 @@ from soilpen.errors import ConfigError
 
 
 def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | None = None,
-                  cycles: int = 10, warmup_cycles: int = 20) -> dict[str, Any]:
+                  cycles: int = 10, warmup_cycles: int = 20,
+                  time_integration: str = "midpoint") -> dict[str, Any]:
     """Time the full solver cycle on the fixed reversed-experiment problem.
 
     Parameters
@@ -44,6 +45,9 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
         Cycles per timed block.
     warmup_cycles : int
         Untimed cycles before the first block (compilation, first contact).
+    time_integration : str
+        The solver's cycle, ``"midpoint"`` (default) or ``"hancock"``
+        (:class:`soilpen.solver.stepper.Numerics`).
 
     Returns
     -------
@@ -69,13 +73,18 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
             raise ConfigError(f"threads: must be >= 1, got {t}")
     # cells = ni * nj with nj = 2 ni and ni = 5 m (container radius 2.5 d = 5 R)
     m = max(2, round(math.sqrt(cells / 2.0) / 5.0))
-    settings = ReversedSettings(head="flat", velocity_m_s=335.0, cells_per_radius=m,
-                                final_depth_ratio=1.5)
+    try:
+        settings = ReversedSettings(head="flat", velocity_m_s=335.0, cells_per_radius=m,
+                                    final_depth_ratio=1.5, time_integration=time_integration)
+    except ValueError as exc:
+        raise ConfigError(f"time_integration: must be 'midpoint' or 'hancock', got "
+                          f"{time_integration!r}") from exc
     report: dict[str, Any] = {
         "problem": {
             "description": "reversed experiment, flat head d = 20 mm at 335 m/s into dry_sand, "
                            "container 5 d x 5 d, square cells",
             "cells_per_radius": m,
+            "time_integration": time_integration,
             "threading_layer": None,  # known after the first parallel kernel
             "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
             "numba_max_threads": available,

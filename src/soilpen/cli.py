@@ -359,11 +359,13 @@ def bench(
     threads: Annotated[str | None, typer.Option("--threads", help="Thread counts to time, "
                                                 "comma-separated, e.g. 1,2 "
                                                 "(default: the benchmark's).")] = None,
+    time_integration: _TimeIntegrationOpt = None,
 ) -> None:
     """Time the solver kernels (zone-updates per second) for one or more thread counts."""
     with _errors_to_exit():
         options = _given(cells=cells, repeats=repeats,
-                         threads=None if threads is None else _parse_threads(threads))
+                         threads=None if threads is None else _parse_threads(threads),
+                         time_integration=time_integration)
         run = _api("soilpen.bench", "run_benchmark")
         report = run(**options)
         from soilpen.io.results import to_jsonable
@@ -455,6 +457,10 @@ _ThreadsOpt = Annotated[int | None, typer.Option("--threads", min=1, help="numba
                                                  "(default: all).")]
 _CflOpt = Annotated[float | None, typer.Option("--cfl", help="Courant number, 0 < cfl <= 1 "
                                                "(default 0.4).")]
+_TimeIntegrationOpt = Annotated[str | None, typer.Option(
+    "--time-integration", help="The solver's cycle: midpoint (default: the predictor-corrector, "
+    "two node solves a cycle) or hancock (one-step MUSCL-Hancock, one node solve a cycle, "
+    "cfl <= 0.5; docs/solver.md, 'The one-step cycle').")]
 _GradingOpt = Annotated[float | None, typer.Option("--grading", help="Growth ratio of the "
                                                    "cells away from the head, 1 to 1.2 "
                                                    "(default 1: square cells everywhere, as "
@@ -538,6 +544,7 @@ def reversed_cmd(
     snapshots: _SnapshotsOpt = None,
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
+    time_integration: _TimeIntegrationOpt = None,
     grading: _GradingOpt = None,
     rezone_every: _RezoneOpt = None,
     min_dt_ratio: _MinDtOpt = None,
@@ -554,8 +561,8 @@ def reversed_cmd(
             diameter_m=diameter, half_angle_deg=half_angle, crh=crh, friction=friction,
             soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
             container_length_m=container_length, final_depth_ratio=final_depth,
-            snapshots=snapshots, threads=threads, cfl=cfl, grading=grading,
-            rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
+            snapshots=snapshots, threads=threads, cfl=cfl, time_integration=time_integration,
+            grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         run = _api("soilpen.scenarios.reversed", "run_reversed")
         with (progress_bar(f"reversed {settings.head} at {velocity:g} m/s") as progress,
               _naming_partial_results(out, SimulationError)):
@@ -807,11 +814,13 @@ def identify(
                                          "slope search, in (0, 1).")] = 0.02,
     grading: _GradingOpt = None,
     cfl: Annotated[float | None, typer.Option(
-        "--cfl", help="Courant number of the quasistationary runs, 0 < cfl <= 1 (default "
-        "0.6; the adiabat's short runs keep 0.4).")] = None,
+        "--cfl", help="Courant number of the quasistationary runs, 0 < cfl <= 0.6 (default "
+        "0.6, 0.5 with --time-integration hancock; the adiabat's short runs keep 0.4).")
+    ] = None,
     mean_trials_per_step: Annotated[int, typer.Option(
         "--mean-trials-per-step", min=1, max=2, help="Slopes the mean series' search "
         "evaluates at once after each velocity's first trial (1: one at a time).")] = 1,
+    time_integration: _TimeIntegrationOpt = None,
 ) -> None:
     """Identify the shock adiabat and the yield curve sigma_y(p) from reversed experiments.
 
@@ -820,8 +829,11 @@ def identify(
     """
     with _errors_to_exit():
         run = _api("soilpen.identify.pipeline", "identify_dataset")
-        if grading is not None or cfl is not None:  # checked by the settings model first
-            _reversed_settings(velocity_m_s=100.0, **_given(grading=grading, cfl=cfl))
+        if grading is not None or cfl is not None or time_integration is not None:
+            # checked by the settings model first
+            _reversed_settings(velocity_m_s=100.0,
+                               **_given(grading=grading, cfl=cfl,
+                                        time_integration=time_integration))
         # a malformed dataset fails here, as one line, before the progress bar is drawn
         _api("soilpen.experiments.data", "load_dataset")(data)
         progress_cm = _api("soilpen.identify.runner", "rich_run_progress")
@@ -829,7 +841,8 @@ def identify(
             summary = run(data, out, cells_per_radius=cells_per_radius, delta=delta,
                           scheduler_address=scheduler, progress=progress,
                           settings_overrides=_given(grading=grading) or None,
-                          mean_trials_per_step=mean_trials_per_step, **_given(cfl=cfl))
+                          mean_trials_per_step=mean_trials_per_step,
+                          **_given(cfl=cfl, time_integration=time_integration))
         table = {"adiabat_A_m_s": (summary.get("adiabat") or {}).get("intercept_m_s"),
                  "adiabat_b": (summary.get("adiabat") or {}).get("slope"),
                  "runs_distinct": summary.get("runs_distinct")}

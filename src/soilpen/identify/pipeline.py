@@ -56,6 +56,7 @@ from soilpen.identify.yield_curve import (
 )
 from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
+from soilpen.solver.stepper import CFL_MAX_HANCOCK, TIME_INTEGRATIONS
 
 __all__ = ["YIELD_CURVE_FILE", "identify_dataset", "plot_identification"]
 
@@ -191,7 +192,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                      head: str = "flat", soil: str | GrigoryanSoil = "dry_sand",
                      sigma0_Pa: float = 0.01e6, initial_slope: float = 1.0,
                      identify_adiabat: bool = True, adiabat_iterations: int = 1,
-                     corridor: bool = True, cfl: float = IDENTIFICATION_CFL,
+                     corridor: bool = True, cfl: float | None = None,
+                     time_integration: str = "midpoint",
                      mean_trials_per_step: int = 1,
                      cache_dir: str | Path | None = None,
                      worker: Callable | None = None, n_workers: int = 2,
@@ -233,10 +235,15 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         0 keeps the 1D estimate but still checks it by one batch.
     corridor : bool
         Also identify from the lower and upper ends of the 95 % intervals.
-    cfl : float
+    cfl : float, optional
         Courant number of the quasistationary runs (the slope searches and the fitted
-        forms), in (0, 1]; default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL`
-        (0.6, docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
+        forms); default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL` (0.6,
+        docs/identification.md), or the one-step cycle's largest, 0.5
+        (:data:`soilpen.solver.stepper.CFL_MAX_HANCOCK`). The short runs of the adiabat keep
+        the scenario's 0.4.
+    time_integration : str
+        The solver's cycle in every run, the adiabat's included: "midpoint" (default) or
+        "hancock", the one-step cycle (docs/solver.md, "The one-step cycle").
     mean_trials_per_step : int
         Slopes the mean series' search evaluates at once after each velocity's first trial
         (``SequentialIdentification.trials_per_step``): 1 (default), one at a time, as the
@@ -284,9 +291,15 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     out = prepare_out_dir(out_dir)
     cache = Path(cache_dir) if cache_dir is not None else out / "cache"
     overrides = dict(settings_overrides or {})
+    if time_integration not in TIME_INTEGRATIONS:
+        raise ConfigError(f"time_integration: must be one of {', '.join(TIME_INTEGRATIONS)}, "
+                          f"got {time_integration!r}")
+    if cfl is None:
+        cfl = IDENTIFICATION_CFL if time_integration == "midpoint" else CFL_MAX_HANCOCK
     velocities = [float(v) for v in qs.velocity_m_s]
     base = [reversed_settings(v, cells_per_radius=cells_per_radius, diameter_m=d, head=head,
-                              **{"cfl": float(cfl), **overrides}) for v in velocities]
+                              **{"cfl": float(cfl), "time_integration": time_integration,
+                                 **overrides}) for v in velocities]
     initial_yield = LinearYield(sigma0_Pa=float(sigma0_Pa), mu=float(initial_slope))
     warnings: list[str] = list(ds.warnings)
 
@@ -305,7 +318,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
             short = [reversed_settings(float(v), cells_per_radius=cells_per_radius,
                                        diameter_m=d, head=head, container_diameter_ratio=5.0,
                                        final_depth_ratio=peak_depth_ratio,
-                                       grading=overrides.get("grading", 1.0))
+                                       grading=overrides.get("grading", 1.0),
+                                       time_integration=time_integration)
                      for v in peaks.velocity_m_s]
             refined: AdiabatFit = refine_adiabat(
                 peaks.velocity_m_s, peaks.mean_N, material=material, base_settings=short,
@@ -419,7 +433,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
               "cells_per_radius": cells_per_radius, "delta": delta, "head": head,
               "sigma0_Pa": float(sigma0_Pa), "initial_slope": float(initial_slope),
               "identify_adiabat": identify_adiabat, "adiabat_iterations": adiabat_iterations,
-              "corridor": corridor, "cfl": float(cfl),
+              "corridor": corridor, "cfl": float(cfl), "time_integration": time_integration,
               "mean_trials_per_step": mean_trials_per_step, "max_evaluations": max_evaluations,
               "settings_overrides": overrides, "peak_depth_ratio": peak_depth_ratio}
     write_summary(out, summary, inputs)

@@ -116,7 +116,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
                       head: str = "flat", friction: float = 0.3,
                       container_diameter_ratio: float | None = None,
                       final_depth_ratio: float | None = None,
-                      grading: float = 1.0, cfl: float | None = None) -> dict[str, Any]:
+                      grading: float = 1.0, cfl: float | None = None,
+                      time_integration: str = "midpoint") -> dict[str, Any]:
     """Settings of one reversed run at ``velocity_m_s``, sized so that a plateau can exist.
 
     DESIGN section 3 caution: in a 5 d container the waves reflected by the side wall reach
@@ -151,6 +152,9 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
         paper's uniform grid).
     cfl : float, optional
         Courant number (ReversedSettings.cfl); None: the scenario's default.
+    time_integration : str
+        The solver's cycle (ReversedSettings.time_integration); in the settings only when it
+        is not the default "midpoint", so that the digests of earlier runs hold.
 
     Returns
     -------
@@ -180,6 +184,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
            "grading": float(grading), "min_dt_ratio": IDENTIFICATION_MIN_DT_RATIO}
     if cfl is not None:
         out["cfl"] = float(cfl)
+    if time_integration != "midpoint":
+        out["time_integration"] = str(time_integration)
     return out
 
 

@@ -17,7 +17,7 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -61,6 +61,8 @@ class PlaneImpactSettings(StrictModel):
         Courant number.
     second_order : bool
         Limited linear reconstruction (True) or first-order Godunov fluxes.
+    time_integration : "midpoint" or "hancock"
+        The solver's cycle (:class:`soilpen.solver.stepper.Numerics`).
     threads : int, optional
         numba threads.
     """
@@ -75,7 +77,10 @@ class PlaneImpactSettings(StrictModel):
     end_time_s: float | None = Field(default=None, gt=0.0)
     cfl: float = Field(default=0.4, gt=0.0, le=CFL_MAX)
     second_order: bool = True
+    time_integration: Literal["midpoint", "hancock"] = "midpoint"
     threads: int | None = Field(default=None, ge=1)
+    # absent from dumps at its default: digests of midpoint runs are those of before the option
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("time_integration",)
 
     @field_validator("soil")
     @classmethod
@@ -162,7 +167,8 @@ class _PlaneImpactRun:
         self.solver = Solver(grid=g, material=self.mat, hydrodynamic=bool(self.hydrodynamic),
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
-                                               second_order=settings.second_order))
+                                               second_order=settings.second_order,
+                                               time_integration=settings.time_integration))
         self.axis_cells = np.arange(n) * settings.width_cells
 
     def profile(self) -> dict[str, np.ndarray]:

@@ -52,7 +52,14 @@ from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
 from soilpen.solver.contact import RigidHeadContact
 from soilpen.solver.mesh import penetration_grid
-from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
+from soilpen.solver.stepper import (
+    CFL_MAX,
+    CFL_MAX_HANCOCK,
+    Boundary,
+    Numerics,
+    Solver,
+    set_threads,
+)
 
 Progress = Callable[[float, str], None]
 
@@ -90,6 +97,10 @@ class ReversedSettings(RezoneOptions):
     snapshot_depth_ratios : list of float
         H/d at which VTK snapshots of the grid are written (result folder only).
     cfl, second_order, threads : numerics.
+    time_integration : "midpoint" or "hancock"
+        The solver's cycle (:class:`soilpen.solver.stepper.Numerics`): the midpoint
+        predictor-corrector (default) or the one-step MUSCL-Hancock cycle, one node solve a
+        cycle instead of two (docs/solver.md, "The one-step cycle").
     max_cycles : int
         The run stops (MeshFailureError) after this many cycles.
     rezone_every, rezone_weight, rezone_size_ratio, rezone_sweeps : int, float, float, int
@@ -126,13 +137,14 @@ class ReversedSettings(RezoneOptions):
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
-    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "time_integration",
                                                       *RezoneOptions.omitted_at_default)
     final_depth_ratio: float = Field(default=1.5, gt=0.0, le=20.0)
     wall_force_threshold: float = Field(default=0.02, gt=0.0, lt=1.0)
     snapshot_depth_ratios: tuple[float, ...] = ()
     cfl: float = Field(default=0.4, gt=0.0, le=CFL_MAX)
     second_order: bool = True
+    time_integration: Literal["midpoint", "hancock"] = "midpoint"
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.001, ge=0.0, lt=1.0)
@@ -154,6 +166,9 @@ class ReversedSettings(RezoneOptions):
         if length <= (self.final_depth_ratio + 0.5) * d:
             raise ValueError(f"container_length_m ({length}) must exceed the final depth plus "
                              f"half a diameter ({(self.final_depth_ratio + 0.5) * d})")
+        if self.time_integration == "hancock" and self.cfl > CFL_MAX_HANCOCK:
+            raise ValueError(f"cfl ({self.cfl}) must be at most {CFL_MAX_HANCOCK} with "
+                             f"time_integration 'hancock'")
         window = self.force_window_depth_ratio
         if window is not None:
             h0, h1 = window
@@ -217,6 +232,7 @@ class ReversedRun:
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
                                                second_order=settings.second_order,
+                                               time_integration=settings.time_integration,
                                                **settings.rezone_numerics()),
                              contacts=[self.contact])
 

@@ -176,6 +176,37 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
         friction_z[k] = t_force * tz
 
 
+@numba.njit(cache=True, error_model="numpy")
+def contact_anticipate(nodes, on_axis, gap, n_r, n_z, v_r, v_z, dt, vel_r, vel_z):
+    """Give the candidates that would reach the head within ``dt`` at their velocities
+    ``vel_*`` the normal velocity the contact will impose on them (``U.n = V_head.n - gap /
+    dt``, :func:`contact_solve`) and the head's tangential velocity (in place; an axis node
+    keeps u_r = 0). The one-step cycle judges its impedances and extrapolates its half-step
+    nodes with these velocities, so that a node's first contact meets the soil's shock
+    impedance rather than its unloading one (soilpen.solver.hancock)."""
+    for k in range(nodes.shape[0]):
+        p = nodes[k]
+        nr = n_r[k]
+        nz = n_z[k]
+        v_req = v_r * nr + v_z * nz - gap[k] / dt
+        un = vel_r[p] * nr + vel_z[p] * nz
+        if un >= v_req:
+            continue
+        if on_axis[k]:
+            if abs(nz) >= 1e-12:
+                vel_r[p] = 0.0
+                vel_z[p] = v_req / nz
+            continue
+        # tangentially the head's velocity (as if stuck): the tangential jump the cells see
+        # is then that of the contact, and their shear impedance is limited by the yield
+        # stress (kernels._edge_shear_impedance) instead of the elastic one
+        tr = -nz
+        tz = nr
+        vt = v_r * tr + v_z * tz
+        vel_r[p] = v_req * nr + vt * tr
+        vel_z[p] = v_req * nz + vt * tz
+
+
 @dataclass
 class RigidHeadContact:
     """A rigid head moving along the axis against the soil surface nodes ``candidates``.
@@ -267,6 +298,17 @@ class RigidHeadContact:
             return self.velocity_m_s
         return (self.velocity_m_s
                 - self._predictor_dt_s * self._force_predictor_N / self.mass_kg)
+
+    def anticipate(self, stage_dt: float, vel: tuple[np.ndarray, ...]) -> None:
+        """Set the normal velocity of the candidates that would reach the head within
+        ``stage_dt`` to the one the contact will impose (:func:`contact_anticipate`; in place,
+        on an estimate of the node velocities). After :meth:`prepare`; prescribed velocity
+        only."""
+        if self.mass_kg is not None:
+            raise SimulationError("rigid-head contact: a body of finite mass needs the midpoint "
+                                  "cycle (time_integration = 'midpoint')")
+        contact_anticipate(self.candidates, self.on_axis, self._gap, self._n_r, self._n_z, 0.0,
+                           self.stage_velocity_m_s(stage_dt), stage_dt, vel[0], vel[1])
 
     def apply(self, stage_dt: float, msys: list[np.ndarray], vel: tuple[np.ndarray, ...],
               force: tuple[np.ndarray, ...]) -> None:

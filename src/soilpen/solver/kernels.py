@@ -545,10 +545,6 @@ def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a
     zz0, zz_l, zz_r, zz_d, zz_u = zz5
     srz0, rz_l, rz_r, rz_d, rz_u = rz5
     pc, p_l, p_r, p_d, p_u = p5
-    zl, zs, rc, rsc, tau = cell
-    r0, r1, r2, r3 = rn
-    z0, z1, z2, z3 = zn
-    v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z = vel
     # limited slopes of u_r, u_z, sigma_rr, sigma_zz, sigma_rz
     ur_i, ur_j = _slopes(ur0, has_l, ur_l, has_r, ur_r, has_d, ur_d, has_u, ur_u, second_order)
     uz_i, uz_j = _slopes(uz0, has_l, uz_l, has_r, uz_r, has_d, uz_d, has_u, uz_u, second_order)
@@ -558,8 +554,22 @@ def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a
                            has_d, zz_d - p_d, has_u, zz_u - p_u, second_order)
     srz_i, srz_j = _slopes(srz0, has_l, rz_l, has_r, rz_r, has_d, rz_d, has_u, rz_u,
                            second_order)
-    srr0 = rr0 - pc
-    szz0 = zz0 - pc
+    return _corner_terms(axisymmetric, soil, a_ad, b_ad, ur0, uz0, rr0 - pc, zz0 - pc, srz0,
+                         (ur_i, ur_j, uz_i, uz_j, srr_i, srr_j, szz_i, szz_j, srz_i, srz_j),
+                         cell, rn, zn, vel)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _corner_terms(axisymmetric, soil, a_ad, b_ad, ur0, uz0, srr0, szz0, srz0, slopes, cell, rn,
+                  zn, vel):
+    """Corner terms of one cell (:func:`_corner_cell`) from its velocity and total stress at
+    the centre, ``ur0 ... srz0``, and their logical slopes ``slopes`` = (u_r i, u_r j, u_z i,
+    u_z j, sigma_rr i, sigma_rr j, sigma_zz i, sigma_zz j, sigma_rz i, sigma_rz j)."""
+    ur_i, ur_j, uz_i, uz_j, srr_i, srr_j, szz_i, szz_j, srz_i, srz_j = slopes
+    zl, zs, rc, rsc, tau = cell
+    r0, r1, r2, r3 = rn
+    z0, z1, z2, z3 = zn
+    v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z = vel
     # edges e: node e -> node e+1, outward (dz, -dr), inverse lengths
     d0r = z1 - z0
     d0z = r0 - r1

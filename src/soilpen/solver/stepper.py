@@ -23,6 +23,7 @@ import numpy as np
 
 from soilpen.errors import ConfigError, MeshFailureError
 from soilpen.soil.kernels import initial_state
+from soilpen.solver import hancock
 from soilpen.solver import kernels as kern
 from soilpen.solver import rezone as rez
 from soilpen.solver.mesh import BC_FIXED, BC_FREE, BC_SLIP, StructuredGrid
@@ -43,6 +44,15 @@ energy grows without bound while the total still balances)."""
 #: serial against parallel: 9 248 cells, the graded m = 20 grid, 289-309 against 156-181;
 #: 5 000 cells 292-306 against 264-309). Read from numba's configured layer at import.
 PARALLEL_MIN_CELLS = 10_000 if numba.config.THREADING_LAYER == "workqueue" else 5_000
+
+
+#: The time integrations of a cycle (``Numerics.time_integration``).
+TIME_INTEGRATIONS = ("midpoint", "hancock")
+
+CFL_MAX_HANCOCK = 0.5
+"""Largest Courant number accepted for the one-step cycle: on the smooth elastic pulse in an
+r-z strip (tests/test_solver_convergence.py) it is stable to 0.58 and blows up at 0.6 on 400
+cells, where the midpoint cycle is stable to 0.65 (planar strips: both to 0.7)."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +86,12 @@ class Numerics:
         Lagrangian. ``math.inf``: every cell.
     rezone_sweeps : int
         Jacobi sweeps of the smoother per rezone (each carries the smoothing one cell further).
+    time_integration : str
+        ``"midpoint"`` (default): the predictor-corrector cycle, two node solves a cycle.
+        ``"hancock"``: the one-step cycle, whose half-step state comes from each cell's own
+        slopes (:mod:`soilpen.solver.hancock`, MUSCL-Hancock) and which solves the nodes once.
+        Not available with a head of finite mass (its two-stage coupling needs the midpoint
+        cycle).
     """
 
     cfl: float = 0.4
@@ -88,10 +104,17 @@ class Numerics:
     rezone_max_move: float = 0.25
     rezone_size_ratio: float = 0.5
     rezone_sweeps: int = 30
+    time_integration: str = "midpoint"
 
     def __post_init__(self) -> None:
+        if self.time_integration not in TIME_INTEGRATIONS:
+            raise ConfigError(f"numerics.time_integration: must be one of "
+                              f"{', '.join(TIME_INTEGRATIONS)}, got {self.time_integration!r}")
         if not (0.0 < self.cfl <= CFL_MAX):
             raise ConfigError(f"numerics.cfl: must be in (0, {CFL_MAX}], got {self.cfl}")
+        if self.time_integration == "hancock" and self.cfl > CFL_MAX_HANCOCK:
+            raise ConfigError(f"numerics.cfl: must be at most {CFL_MAX_HANCOCK} with "
+                              f"time_integration 'hancock', got {self.cfl}")
         if not (0.0 < self.max_volume_change < 1.0):
             raise ConfigError("numerics.max_volume_change: must be in (0, 1), got "
                               f"{self.max_volume_change}")
@@ -386,6 +409,7 @@ class Solver:
     # -- one stage ---------------------------------------------------------------------
     def _fluxes(self, r, z, geo: Geometry, st: CellState, prev, vel, force,
                 stage_dt: float) -> None:
+        """Corner terms and node solve of the flux state ``st`` at nodes ``r``, ``z``."""
         g = self.grid
         # the impedances follow the node velocities of the previous stage (``prev``, never the
         # array ``vel`` the nodes are solved into: kernels.nodal_fluxes solves some nodes
@@ -432,6 +456,8 @@ class Solver:
 
     def _try_cycle(self, dt: float) -> int:
         """One predictor-corrector cycle into the scratch buffers; the first bad cell or -1."""
+        if self.numerics.time_integration == "hancock":
+            return self._try_one_step_cycle(dt)
         nodes = self.nodes
         self._blocks = self.row_blocks()  # one query of the thread count per cycle
         self.prescribe(self.time_s)
@@ -459,6 +485,48 @@ class Solver:
         if bad >= 0:
             return self._cell_of_node(bad)
         self._advance(dt, self._r_half, self._z_half, self._geo_f, self._half, self._vel_half,
+                      self._new, self._r_new, self._z_new, self._geo_new)
+        return kern.first_bad(self._bad)
+
+    def _try_one_step_cycle(self, dt: float) -> int:
+        """One one-step (MUSCL-Hancock) cycle into the scratch buffers: the half-step state
+        from each cell's slopes (:mod:`soilpen.solver.hancock`), one node solve at
+        t^{n+1/2}, the full step from t^n. The first bad cell or -1."""
+        nodes = self.nodes
+        self._blocks = blocks = self.row_blocks()
+        g = self.grid
+        st = self.cells
+        half = self._half
+        geo_f = self._geo_f
+        # the node velocities the cycle's impedances are judged with and its half-step nodes
+        # extrapolated with: the last cycle's, but the contact's normal velocity on the
+        # candidates it will constrain (RigidHeadContact.anticipate)
+        prev = self._vel_pred
+        np.copyto(prev[0], nodes.vel_r)
+        np.copyto(prev[1], nodes.vel_z)
+        for contact in self.contacts:
+            contact.prepare(nodes.r, nodes.z)
+            contact.anticipate(dt, prev)
+        # the boundary velocities at t^{n+1/2}; the contact's gaps at t^n are closed over the
+        # whole step (as in the midpoint corrector)
+        self.prescribe(self.time_s + 0.5 * dt)
+        kernel = hancock.one_step_fluxes if blocks > 1 else hancock.one_step_fluxes_serial
+        m_rr, m_rz, m_zz, b_r, b_z = self._msys
+        bc = self.boundary
+        vel, force = self._vel_half, self._force_half
+        kernel(g.ni, g.nj, blocks, 0.5 * dt, self.axisymmetric, self.numerics.second_order,
+               self.material, self.hydrodynamic, nodes.r, nodes.z, prev[0], prev[1],
+               self.geometry.area, self.geometry.volume, st.u_r, st.u_z, st.s_rr, st.s_zz,
+               st.s_rz, st.p, st.rho, st.rho_star, st.z_long, st.z_shear, st.shear_strength,
+               self._corner, bc.kind, bc.n_r, bc.n_z, bc.u_r, bc.u_z, m_rr, m_rz, m_zz, b_r,
+               b_z, vel[0], vel[1], force[0], force[1], self._r_half, self._z_half,
+               geo_f.area, geo_f.volume, half.s_rr, half.s_zz, half.p)
+        for contact in self.contacts:
+            contact.apply(dt, self._msys, vel, force)
+        bad = kern.first_nonfinite(self._vel_half[0], self._vel_half[1])
+        if bad >= 0:
+            return self._cell_of_node(bad)
+        self._advance(dt, self._r_half, self._z_half, geo_f, half, self._vel_half,
                       self._new, self._r_new, self._z_new, self._geo_new)
         return kern.first_bad(self._bad)
 

@@ -1,0 +1,284 @@
+"""The half-step state of the one-step (MUSCL-Hancock) cycle: compiled kernels.
+
+The midpoint cycle (:mod:`soilpen.solver.stepper`) solves the nodes twice a cycle: at t^n for a
+predictor that advances every cell by dt/2, then at t^{n+1/2}. The one-step cycle
+(``Numerics(time_integration="hancock")``) solves them once. Its half-step state comes from each
+cell alone, as in van Leer's MUSCL-Hancock scheme (Toro, *Riemann Solvers and Numerical Methods
+for Fluid Dynamics*, section 14.4; for cell-centred Lagrangian schemes the same idea is Maire's
+one-step predictor): the limited slopes of the cell's velocity and stress give their gradients,
+and the equations of motion and the constitutive law, written for those gradients, give the
+values at t^{n+1/2}:
+
+* momentum: ``rho du/dt = div sigma`` in r-z, ``(d sigma_rr/dr + d sigma_rz/dz + (sigma_rr -
+  sigma_tt)/r, d sigma_rz/dr + d sigma_zz/dz + sigma_rz/r)``, with the cell's r = V/A (the same
+  hoop terms as the control-volume update: a uniform stress gives the same force);
+* pressure: ``dp/dt = -K div u`` with the tangent bulk modulus of the branch the cell is on
+  (loading curve when a loading soil cell is compressed, the unloading slope c_inf^2 when it
+  expands; the reversible curve of a solid), never below 0 for the soil (no tension);
+* deviator: the Jaumann rate, ``2 G dev(D)`` plus the rotation by the spin (to first order in
+  the angle), returned radially to the yield surface of the cell's present yield stress.
+
+Where the slopes vanish (at a shock, at an extremum) the half-step state is the state at t^n and
+the fluxes are those of the first-order scheme in time, as in MUSCL-Hancock. The node positions
+at t^{n+1/2} are extrapolated with the last cycle's node velocities, ``x + dt/2 U^{n-1/2}``
+(second order: the error is dt/2 times an O(dt) change of velocity). The corner terms and the
+node solve are then the midpoint cycle's corrector, on this state and geometry; the impedances
+are those of t^n (they only weight the upwinding).
+
+One pass computes all of it: for each cell the slopes, the half-step state and, from them, the
+corner terms (``kernels._corner_terms``, the midpoint cycle's own arithmetic), then the node
+solve (``kernels._gather_row``). Writing the half-step state and the slopes out for a second
+pass to read cost 37 ns per cell of the 185 of a cycle (m = 40, one thread). Pure kernels:
+arrays in, arrays out, the same structure as ``kernels._corner_run`` (one run of cells per row
+with constant neighbour offsets, so that LLVM vectorises it).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import prange
+
+from soilpen.soil.layout import ADIABAT_INTERCEPT, ADIABAT_SLOPE, CINF2, EOS_GRIGORYAN, EOS_KIND
+from soilpen.solver.kernels import (
+    _ROW_JIT,
+    _U,
+    _U0,
+    _U1,
+    _U2,
+    _corner_terms,
+    _gather_row,
+    _quad_area_volume,
+    _serial_twin,
+    _slopes,
+    _vector_runs,
+)
+
+_SQRT3 = np.sqrt(3.0)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def one_step_fluxes(ni, nj, n_blocks, half_dt, axisymmetric, second_order, mat, hydrodynamic,
+                    node_r, node_z, prev_vel_r, prev_vel_z, area, volume, u_r, u_z, s_rr, s_zz,
+                    s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, corner, bc_kind,
+                    bc_nr, bc_nz, bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z,
+                    force_r, force_z, o_r, o_z, o_area, o_volume, o_s_rr, o_s_zz, o_p):
+    """The fluxes of the one-step cycle (module docstring): corner terms at t^{n+1/2} and the
+    node solve, as ``kernels.nodal_fluxes`` gives them for the midpoint cycle's corrector.
+
+    Inputs: the nodes at t^n and the node velocities ``prev_vel_*`` the impedances are judged
+    with and the half-step nodes extrapolated with [m, m/s]; the cells at t^n (``area``
+    [m^2], ``volume`` [m^3 per radian, or the area if planar], velocity, stress deviator,
+    pressure, densities, impedances, yield stress in shear: ``soilpen.solver.stepper.CellState``);
+    the boundary conditions. Outputs: ``corner`` and the node systems, velocities and
+    boundary forces (``kernels.nodal_fluxes``); the half-step nodes ``o_r``, ``o_z`` and their
+    cells' area and volume; each cell's half-step deviator and pressure where the cell update
+    needs them (``o_s_rr``, ``o_s_zz``, ``o_p`` [Pa]: the hoop stress). Rows are cut into
+    ``n_blocks`` blocks, one per thread; the results do not depend on the blocks.
+    """
+    nu = _U(ni)
+    nb = min(max(n_blocks, 1), nj)
+    soil = mat[EOS_KIND] == EOS_GRIGORYAN
+    # tuples: a call with more than ~30 arguments is compiled to CALL_FUNCTION_EX, which
+    # numba cannot inline (kernels._corner_run)
+    opts = (half_dt, axisymmetric, second_order, soil, mat[CINF2], hydrodynamic,
+            mat[ADIABAT_INTERCEPT], mat[ADIABAT_SLOPE])
+    nodes = (node_r, node_z, prev_vel_r, prev_vel_z)
+    cells = (u_r, u_z, s_rr, s_zz, s_rz, p, rho, rho_star, z_long, z_shear, shear_strength,
+             area, volume)
+    outs = (o_area, o_volume, o_s_rr, o_s_zz, o_p)
+    for blk in prange(nb):
+        j0 = blk * nj // nb
+        j1 = (blk + 1) * nj // nb
+        for j in range(j0, j1 + 1 if j1 == nj else j1):
+            row = _U(j) * (nu + _U1)
+            for i in range(nu + _U1):
+                nd = row + i
+                o_r[nd] = node_r[nd] + half_dt * prev_vel_r[nd]
+                o_z[nd] = node_z[nd] + half_dt * prev_vel_z[nd]
+        for j in range(j0, j1):
+            _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner)
+        # the node rows whose cells are all in this block (kernels.nodal_fluxes)
+        for j in range(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1):
+            _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    for blk in prange(1, nb):
+        _gather_row(blk * nj // nb, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner):
+    """Row ``j`` of :func:`one_step_fluxes`, cut into runs as ``kernels._corner_row`` cuts it
+    (one run whose first and last cells read across the row's end and ignore what they read;
+    the grid's first and last cells alone)."""
+    nu = _U(ni)
+    has_d = j > 0
+    has_u = j < nj - 1
+    ju = _U(j)
+    lo = _U1 if j == 0 else _U0
+    hi = nu - _U1 if j == nj - 1 else nu
+    if lo > _U0:
+        read_r = ni > 1 or nj > 1
+        _one_step_run(ju, nu, _U0, _U1, False, read_r, has_d, has_u, opts, nodes, cells, outs,
+                      corner)
+    for start, end in _vector_runs(lo, hi):
+        if start < end:
+            _one_step_run(ju, nu, start, end, True, True, has_d, has_u, opts, nodes, cells,
+                          outs, corner)
+    if hi < nu and hi >= lo:
+        read_l = ju * nu + hi > _U0
+        _one_step_run(ju, nu, hi, nu, read_l, False, has_d, has_u, opts, nodes, cells, outs,
+                      corner)
+
+
+@numba.njit(**_ROW_JIT)
+def _one_step_run(ju, nu, i_start, i_end, read_l, read_r, has_d, has_u, opts, nodes, cells,
+                  outs, corner):
+    """Cells ``i_start <= i < i_end`` of row ``ju`` (:func:`_one_step_row`)."""
+    half_dt, axisymmetric, second_order, soil, cinf2, hydrodynamic, a_ad, b_ad = opts
+    node_r, node_z, prev_vel_r, prev_vel_z = nodes
+    (u_r, u_z, s_rr, s_zz, s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, area,
+     volume) = cells
+    o_area, o_volume, o_s_rr, o_s_zz, o_p = outs
+    off_l = _U1 if read_l else _U0
+    off_r = _U1 if read_r else _U0
+    off_d = nu if has_d else _U0
+    off_u = nu if has_u else _U0
+    for i in range(i_start, i_end):
+        c = ju * nu + i
+        has_l = i > _U0
+        has_r = i < nu - _U1
+        cl = c - off_l
+        cr_ = c + off_r
+        cd = c - off_d
+        cu = c + off_u
+        n0 = ju * (nu + _U1) + i
+        n1 = n0 + _U1
+        n2 = n0 + nu + _U2
+        n3 = n0 + nu + _U1
+        r0 = node_r[n0]
+        r1 = node_r[n1]
+        r2 = node_r[n2]
+        r3 = node_r[n3]
+        z0 = node_z[n0]
+        z1 = node_z[n1]
+        z2 = node_z[n2]
+        z3 = node_z[n3]
+        v0r = prev_vel_r[n0]
+        v1r = prev_vel_r[n1]
+        v2r = prev_vel_r[n2]
+        v3r = prev_vel_r[n3]
+        v0z = prev_vel_z[n0]
+        v1z = prev_vel_z[n1]
+        v2z = prev_vel_z[n2]
+        v3z = prev_vel_z[n3]
+        pc = p[c]
+        srr0 = s_rr[c]
+        szz0 = s_zz[c]
+        srz0 = s_rz[c]
+        ur0 = u_r[c]
+        uz0 = u_z[c]
+        # limited logical slopes of the velocity and the total stress, as the midpoint
+        # cycle's corner terms take them (kernels._corner_cell)
+        ur_i, ur_j = _slopes(ur0, has_l, u_r[cl], has_r, u_r[cr_], has_d, u_r[cd], has_u,
+                             u_r[cu], second_order)
+        uz_i, uz_j = _slopes(uz0, has_l, u_z[cl], has_r, u_z[cr_], has_d, u_z[cd], has_u,
+                             u_z[cu], second_order)
+        grr_i, grr_j = _slopes(srr0 - pc, has_l, s_rr[cl] - p[cl], has_r, s_rr[cr_] - p[cr_],
+                               has_d, s_rr[cd] - p[cd], has_u, s_rr[cu] - p[cu], second_order)
+        gzz_i, gzz_j = _slopes(szz0 - pc, has_l, s_zz[cl] - p[cl], has_r, s_zz[cr_] - p[cr_],
+                               has_d, s_zz[cd] - p[cd], has_u, s_zz[cu] - p[cu], second_order)
+        grz_i, grz_j = _slopes(srz0, has_l, s_rz[cl], has_r, s_rz[cr_], has_d, s_rz[cd],
+                               has_u, s_rz[cu], second_order)
+        rc = rho[c]
+        zl = z_long[c]
+        zs = z_shear[c]
+        tau = shear_strength[c]
+        ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
+            half_dt, axisymmetric, soil, cinf2, hydrodynamic,
+            (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, area[c] / volume[c]),
+            (ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j),
+            (r0, r1, r2, r3, z0, z1, z2, z3))
+        o_s_rr[c] = hrr
+        o_s_zz[c] = hzz
+        o_p[c] = ph
+        # the cell at the half-step nodes: the flux geometry of the cycle
+        r0h = r0 + half_dt * v0r
+        r1h = r1 + half_dt * v1r
+        r2h = r2 + half_dt * v2r
+        r3h = r3 + half_dt * v3r
+        z0h = z0 + half_dt * v0z
+        z1h = z1 + half_dt * v1z
+        z2h = z2 + half_dt * v2z
+        z3h = z3 + half_dt * v3z
+        a_h, v_h = _quad_area_volume(r0h, r1h, r2h, r3h, z0h, z1h, z2h, z3h, axisymmetric)
+        o_area[c] = a_h
+        o_volume[c] = v_h
+        res = _corner_terms(
+            axisymmetric, soil, a_ad, b_ad, hur, huz, hrr - ph, hzz - ph, hrz,
+            (ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j),
+            (zl, zs, rc, rho_star[c], tau), (r0h, r1h, r2h, r3h), (z0h, z1h, z2h, z3h),
+            (v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z))
+        for k in range(4):
+            for q in range(5):
+                corner[k, q, c] = res[5 * k + q]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _half_step_cell(half_dt, axisymmetric, soil, cinf2, hydrodynamic, cell, slopes, geometry):
+    """(p, s_rr, s_zz, s_rz, u_r, u_z) of one cell half a step on, from its state
+    ``cell`` = (u_r, u_z, s_rr, s_zz, s_rz, p, rho, z_long, z_shear, shear strength, A / V),
+    the logical slopes of u_r, u_z, sigma_rr, sigma_zz, sigma_rz (each in i then j) and its
+    nodes at t^n (r0..r3, z0..z3): the module docstring's equations."""
+    ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, inv_rc = cell
+    ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j = slopes
+    r0, r1, r2, r3, z0, z1, z2, z3 = geometry
+    # logical -> physical gradients: q_i = grad q . x_i, q_j = grad q . x_j, with the cell's
+    # logical axes x_i = (x1 + x2 - x0 - x3) / 2, x_j = (x2 + x3 - x0 - x1) / 2
+    ri = 0.5 * (r1 + r2 - r0 - r3)
+    zi = 0.5 * (z1 + z2 - z0 - z3)
+    rj = 0.5 * (r2 + r3 - r0 - r1)
+    zj = 0.5 * (z2 + z3 - z0 - z1)
+    inv_det = 1.0 / (ri * zj - zi * rj)
+    dur_dr = (ur_i * zj - ur_j * zi) * inv_det
+    dur_dz = (ri * ur_j - rj * ur_i) * inv_det
+    duz_dr = (uz_i * zj - uz_j * zi) * inv_det
+    duz_dz = (ri * uz_j - rj * uz_i) * inv_det
+    dsrr_dr = (grr_i * zj - grr_j * zi) * inv_det
+    dszz_dz = (ri * gzz_j - rj * gzz_i) * inv_det
+    dsrz_dr = (grz_i * zj - grz_j * zi) * inv_det
+    dsrz_dz = (ri * grz_j - rj * grz_i) * inv_det
+    # momentum, with the hoop terms at the cell's r = V / A (those of the control-volume
+    # update for a uniform stress: sigma_rr - sigma_tt = 2 s_rr + s_zz)
+    inv_rc = inv_rc if axisymmetric else 0.0
+    f_r = dsrr_dr + dsrz_dz + (2.0 * srr0 + szz0) * inv_rc
+    f_z = dsrz_dr + dszz_dz + srz0 * inv_rc
+    hur = ur0 + half_dt * f_r / rc
+    huz = uz0 + half_dt * f_z / rc
+    # pressure: the tangent bulk modulus of the branch (kernels: z_long = rho c_L,
+    # z_shear = sqrt(rho G), c_L^2 = c_b^2 + 4/3 G / rho); the soil unloads along c_inf^2
+    div = dur_dr + duz_dz + ur0 * inv_rc
+    g_mod = zs * zs / rc
+    k_tan = (zl * zl - 4.0 / 3.0 * zs * zs) / rc
+    k_bulk = rc * cinf2 if (soil and div > 0.0) else k_tan
+    ph = pc - half_dt * k_bulk * div
+    ph = (0.0 if ph < 0.0 else ph) if soil else ph
+    # deviator: Jaumann rate to first order in the rotation angle, elastic trial, radial
+    # return to the present yield stress (soil.kernels.deviator_update_rotated)
+    theta = half_dt * 0.5 * (dur_dz - duz_dr)
+    third = div / 3.0
+    g2dt = 2.0 * g_mod * half_dt
+    t_rr = srr0 + 2.0 * theta * srz0 + g2dt * (dur_dr - third)
+    t_zz = szz0 - 2.0 * theta * srz0 + g2dt * (duz_dz - third)
+    t_rz = srz0 + theta * (szz0 - srr0) + g2dt * 0.5 * (dur_dz + duz_dr)
+    t_tt = -(t_rr + t_zz)
+    norm2 = t_rr * t_rr + t_zz * t_zz + t_tt * t_tt + 2.0 * t_rz * t_rz
+    sy = tau * _SQRT3
+    limit2 = (2.0 / 3.0) * sy * sy
+    k = np.sqrt(limit2 / norm2) if norm2 > limit2 else 1.0
+    k = 0.0 if hydrodynamic else k
+    return ph, k * t_rr, k * t_zz, k * t_rz, hur, huz
+
+
+one_step_fluxes_serial = _serial_twin(one_step_fluxes, "one_step_fluxes_serial")
