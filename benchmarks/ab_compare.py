@@ -1,7 +1,7 @@
 """A/B timing of two versions of soilpen in one process, alternating blocks of cycles.
 
 Run: python benchmarks/ab_compare.py --base-src DIR [--m 20] [--grading 1.0] [--rounds 30]
-[--threads 1]
+[--threads 1] [--base-time-integration midpoint] [--new-time-integration midpoint]
 where DIR is the ``src`` folder of another checkout (``git worktree add /tmp/base HEAD~1``,
 then ``--base-src /tmp/base/src``). Both versions run the bench problem of ``soilpen bench``
 (flat head, 335 m/s, rigid 5 d container) side by side; blocks of cycles alternate between
@@ -48,16 +48,18 @@ def _copy_as_base(src: Path, dest: Path) -> None:
         path.write_text("".join(lines))
 
 
-def _make_run(package: str, m: int, min_parallel: int | None, grading: float = 1.0):
+def _make_run(package: str, m: int, min_parallel: int | None, grading: float = 1.0,
+              time_integration: str = "midpoint"):
     reversed_mod = __import__(f"{package}.scenarios.reversed", fromlist=["ReversedRun"])
     stepper = __import__(f"{package}.solver.stepper", fromlist=["Solver"])
     if not stepper.kern.__name__.startswith(package + "."):
         sys.exit(f"{package} imports another version's kernels: {stepper.kern.__name__}")
     if min_parallel is not None:
         stepper.PARALLEL_MIN_CELLS = min_parallel
+    cycle = {} if time_integration == "midpoint" else {"time_integration": time_integration}
     settings = reversed_mod.ReversedSettings(head="flat", velocity_m_s=335.0,
                                              cells_per_radius=m, grading=grading,
-                                             final_depth_ratio=1.5)
+                                             final_depth_ratio=1.5, **cycle)
     return reversed_mod.ReversedRun(settings)
 
 
@@ -80,6 +82,10 @@ def main() -> None:
     parser.add_argument("--grading", type=float, default=1.0,
                         help="graded grid (the identification's is 1.05): cells growing by "
                              "this factor outside the head's region")
+    for who in ("base", "new"):
+        parser.add_argument(f"--{who}-time-integration", default="midpoint",
+                            help=f"the {who} version's cycle (midpoint or hancock; the same "
+                                 "Courant number for both, 0.4)")
     args = parser.parse_args()
     if not (args.base_src / "soilpen").is_dir():
         sys.exit(f"--base-src: no soilpen package in {args.base_src}")
@@ -91,8 +97,9 @@ def main() -> None:
         _copy_as_base(args.base_src, Path(tmp))
         sys.path.insert(0, tmp)
         runs = {"base": _make_run("soilpen_base", args.m, args.min_parallel_cells,
-                                  args.grading),
-                "new": _make_run("soilpen", args.m, args.min_parallel_cells, args.grading)}
+                                  args.grading, args.base_time_integration),
+                "new": _make_run("soilpen", args.m, args.min_parallel_cells, args.grading,
+                                 args.new_time_integration)}
         for run in runs.values():
             _advance(run, 20)  # compilation and the first contact cycles
         cells = runs["new"].grid.n_cells
@@ -109,6 +116,8 @@ def main() -> None:
         "threads": args.threads,
         "cycles_per_block": cycles, "rounds": args.rounds,
         "base_src": str(args.base_src),
+        "base_time_integration": args.base_time_integration,
+        "new_time_integration": args.new_time_integration,
         "ns_per_cell_cycle_base_best": min(times["base"]),
         "ns_per_cell_cycle_base_median": statistics.median(times["base"]),
         "ns_per_cell_cycle_new_best": min(times["new"]),

@@ -1,7 +1,7 @@
 """Courant number of the identification's runs: what a larger one changes, and what it saves.
 
 Run: python benchmarks/cfl_identification.py [--summary PATH] [--cfl 0.4,0.5,0.6]
-[--workers 2] [--out NAME.json]
+[--schemes midpoint:0.6,hancock:0.5] [--workers 2] [--out NAME.json]
 
 An identification's time is the time of its reversed runs, and a run's cycles go as 1 / cfl.
 docs/solver.md ("Time step, failure and retry") measured at m = 6-10 that cfl 0.5 and 0.6
@@ -16,7 +16,9 @@ its mean series, makes again
 - the first trial at that velocity (the slope it started from, no window: the plateau rule
   chooses the window that the later trials share),
 
-at each Courant number given, with the identification's soil (the refined adiabat) and run
+at each Courant number given (``--cfl``, the midpoint cycle) or each cycle and Courant number
+given (``--schemes``, e.g. ``midpoint:0.6,hancock:0.5``: the one-step cycle of docs/solver.md
+against the midpoint one), with the identification's soil (the refined adiabat) and run
 settings. It records the forces, the node pressure, the plateau window the rule found, the
 cycles and the wall time (one numba thread per process, ``--workers`` processes). Writes
 benchmarks/results/cfl_identification.json (or ``--out``).
@@ -50,7 +52,7 @@ def one(job: dict) -> dict:
         r = run_reversed(settings, Path(tmp), None)
     windowed = settings.force_window_depth_ratio is not None
     return {"kind": job["kind"], "velocity_m_s": settings.velocity_m_s, "cfl": settings.cfl,
-            "slope": job["slope"],
+            "time_integration": settings.time_integration, "slope": job["slope"],
             "force_N": r["window_force_N"] if windowed else r["quasistationary_force_N"],
             "pressure_Pa": (r["window_face_pressure_Pa"] if windowed
                             else r["mean_face_pressure_Pa"]),
@@ -60,7 +62,7 @@ def one(job: dict) -> dict:
             "wall_time_s": time.perf_counter() - t0}
 
 
-def jobs_of(summary: dict, cfls: list[float]) -> list[dict]:
+def jobs_of(summary: dict, schemes: list[tuple[str, float]]) -> list[dict]:
     res = summary["results"]
     material = res["material"]
     jobs = []
@@ -71,10 +73,10 @@ def jobs_of(summary: dict, cfls: list[float]) -> list[dict]:
                      and r["velocity_m_s"] == v]
         first, final = mean_runs[0], next(r for r in mean_runs
                                           if r["yield_curve"]["final_slope"] == node["slope"])
-        for cfl in cfls:
+        for cycle, cfl in schemes:
             for kind, run, window in (("first trial", first, None),
                                       ("node", final, node["window_depth_ratio"])):
-                settings = {**base, "cfl": cfl,
+                settings = {**base, "cfl": cfl, "time_integration": cycle,
                             "material": {**material, "yield_curve": run["yield_curve"]}}
                 if window is not None:
                     settings["force_window_depth_ratio"] = list(window)
@@ -90,19 +92,26 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--summary", type=Path, default=DEFAULT_SUMMARY)
     parser.add_argument("--cfl", default="0.4,0.5,0.6")
+    parser.add_argument("--schemes", default=None,
+                        help="cycle:cfl pairs, comma-separated (instead of --cfl)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="cfl_identification.json")
     args = parser.parse_args()
     summary = json.loads(args.summary.read_text())
-    cfls = [float(c) for c in args.cfl.split(",")]
-    jobs = jobs_of(summary, cfls)
+    if args.schemes:
+        schemes = [(part.split(":")[0], float(part.split(":")[1]))
+                   for part in args.schemes.split(",")]
+    else:
+        schemes = [("midpoint", float(c)) for c in args.cfl.split(",")]
+    jobs = jobs_of(summary, schemes)
     # longest first, so that the two processes end together
     jobs.sort(key=lambda j: -j["settings"]["final_depth_ratio"] / j["settings"]["velocity_m_s"])
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, jobs))
-    rows.sort(key=lambda r: (r["velocity_m_s"], r["kind"], r["cfl"]))
-    write_report(args.out, {"summary": str(args.summary), "cfl": cfls,
+    rows.sort(key=lambda r: (r["velocity_m_s"], r["kind"], r["time_integration"], r["cfl"]))
+    write_report(args.out, {"summary": str(args.summary),
+                            "schemes": [list(sc) for sc in schemes],
                             "cells_per_radius": summary["results"]["cells_per_radius"],
                             "workers": args.workers,
                             "wall_time_s": time.perf_counter() - t0, "runs": rows})

@@ -267,6 +267,26 @@ def test_bench_defaults_come_from_the_benchmark(fake):
     assert "zone_updates_per_s.2" in result.stdout
 
 
+def test_bench_time_integration_is_passed_on(fake):
+    result = runner.invoke(cli.app, ["bench", "--time-integration", "hancock"])
+    assert result.exit_code == 0, result.output
+    assert fake.calls == [("bench", {"time_integration": "hancock"})]
+
+
+def test_bench_of_the_one_step_cycle_names_it():
+    """The real benchmark on a tiny grid: the report says which cycle it timed, and an unknown
+    one is refused by name."""
+    from soilpen.bench import run_benchmark
+    from soilpen.errors import ConfigError
+
+    report = run_benchmark(cells=200, repeats=1, threads=[1], cycles=2, warmup_cycles=2,
+                           time_integration="hancock")
+    assert report["problem"]["time_integration"] == "hancock"
+    assert report["results"][0]["ns_per_cell_cycle_best"] > 0.0
+    with pytest.raises(ConfigError, match="time_integration"):
+        run_benchmark(cells=200, repeats=1, threads=[1], time_integration="rk4")
+
+
 @pytest.mark.parametrize("bad", ["a", "1,,x", "0", "-1,2", ","])
 def test_bench_bad_threads(fake, bad):
     result = runner.invoke(cli.app, ["bench", "--threads", bad])

@@ -72,6 +72,22 @@ def test_corner_run_is_vectorised(small):
     assert _packed_divisions(kern._corner_run.py_func, *args) > 0
 
 
+def test_one_step_fluxes_run_is_vectorised(small):
+    """The one-step cycle's fused pass (slopes, half-step state, corner terms:
+    soilpen.solver.hancock) vectorises as the corner terms do."""
+    if not _has_avx2():
+        pytest.skip("no AVX2 on this machine")
+    from soilpen.solver import hancock
+
+    s = small
+    one, nn, n = s["one"], s["nn"], s["n"]
+    run = (U(1), U(s["ni"]), U(1), U(s["ni"] - 1), True, True, True, True)
+    opts = (1e-7, True, True, True, 7.5e6, False, 455.0, 2.3)
+    args = (run, opts, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn),
+            *[one] * 13, *[np.zeros(n) for _ in range(5)], np.zeros((4, 5, n)))
+    assert _packed_divisions(hancock._one_step_run.py_func, *args) > 0
+
+
 def test_cell_kinematics_pass_is_vectorised(small):
     if not _has_avx2():
         pytest.skip("no AVX2 on this machine")

@@ -118,29 +118,36 @@ def _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner):
     ju = _U(j)
     lo = _U1 if j == 0 else _U0
     hi = nu - _U1 if j == nj - 1 else nu
-    if lo > _U0:
-        read_r = ni > 1 or nj > 1
-        _one_step_run(ju, nu, _U0, _U1, False, read_r, has_d, has_u, opts, nodes, cells, outs,
-                      corner)
-    for start, end in _vector_runs(lo, hi):
-        if start < end:
-            _one_step_run(ju, nu, start, end, True, True, has_d, has_u, opts, nodes, cells,
-                          outs, corner)
-    if hi < nu and hi >= lo:
-        read_l = ju * nu + hi > _U0
-        _one_step_run(ju, nu, hi, nu, read_l, False, has_d, has_u, opts, nodes, cells, outs,
-                      corner)
-
-
-@numba.njit(**_ROW_JIT)
-def _one_step_run(ju, nu, i_start, i_end, read_l, read_r, has_d, has_u, opts, nodes, cells,
-                  outs, corner):
-    """Cells ``i_start <= i < i_end`` of row ``ju`` (:func:`_one_step_row`)."""
-    half_dt, axisymmetric, second_order, soil, cinf2, hydrodynamic, a_ad, b_ad = opts
     node_r, node_z, prev_vel_r, prev_vel_z = nodes
     (u_r, u_z, s_rr, s_zz, s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, area,
      volume) = cells
     o_area, o_volume, o_s_rr, o_s_zz, o_p = outs
+    body, rest = _vector_runs(lo, hi)
+    first_read_r = ni > 1 or nj > 1
+    last_read_l = ju * nu + hi > _U0
+    # (start, end, read_l, read_r) of the runs; an empty run where there is none
+    runs = ((_U0, _U1 if lo > _U0 else _U0, False, first_read_r),
+            (body[0], body[1], True, True), (rest[0], rest[1], True, True),
+            (hi, nu if (hi < nu and hi >= lo) else hi, last_read_l, False))
+    for start, end, read_l, read_r in runs:
+        if start < end:
+            _one_step_run((ju, nu, start, end, read_l, read_r, has_d, has_u), opts, node_r,
+                          node_z, prev_vel_r, prev_vel_z, u_r, u_z, s_rr, s_zz, s_rz, p, rho,
+                          rho_star, z_long, z_shear, shear_strength, area, volume, o_area,
+                          o_volume, o_s_rr, o_s_zz, o_p, corner)
+
+
+@numba.njit(**_ROW_JIT)
+def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s_rr, s_zz,
+                  s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, area, volume, o_area,
+                  o_volume, o_s_rr, o_s_zz, o_p, corner):
+    """Cells ``i_start <= i < i_end`` of row ``ju`` (:func:`_one_step_row`), ``run`` =
+    (ju, nu, i_start, i_end, read_l, read_r, has_d, has_u). The arrays are arguments of their
+    own, not in tuples, so that they are declared ``noalias`` (kernels._row_jit_options): in a
+    tuple they are not, and LLVM guards the loop with run-time overlap checks that keep rows
+    shorter than about 100 cells scalar."""
+    ju, nu, i_start, i_end, read_l, read_r, has_d, has_u = run
+    half_dt, axisymmetric, second_order, soil, cinf2, hydrodynamic, a_ad, b_ad = opts
     off_l = _U1 if read_l else _U0
     off_r = _U1 if read_r else _U0
     off_d = nu if has_d else _U0
