@@ -40,6 +40,13 @@ def ctrl_c_in_cycle(monkeypatch):
     step = Solver.step
 
     def arm(cycle: int) -> None:
+        # the scenarios take Ctrl-C only over Python's own handler (scenarios._interrupt): say
+        # so if an earlier test left another one (seen once, in a fresh clone: both Ctrl-C
+        # tests "did not raise"; not reproduced since)
+        handler = signal.getsignal(signal.SIGINT)
+        assert handler is signal.default_int_handler, (
+            f"SIGINT handler left by an earlier test: {handler!r}")
+
         def interrupted(self, dt_max=math.inf):
             info = step(self, dt_max)
             if self.cycle == cycle:
