@@ -40,7 +40,6 @@ from soilpen.identify.yield_curve import (
 from soilpen.soil.exact import peak_force_1d_estimate
 from soilpen.soil.model import LinearYield, PiecewiseLinearYield, SaturatingYield, yield_from_config
 from soilpen.soil.presets import get_preset
-from soilpen.solver.stepper import CFL_MAX_HANCOCK
 
 # --------------------------------------------------------------------------- analytic stand-in
 
@@ -771,8 +770,8 @@ def test_grading_override_reaches_every_run(tmp_path):
 
 def test_the_one_step_cycle_reaches_every_run(tmp_path):
     """time_integration="hancock": every run, the adiabat's short runs included, on the
-    one-step cycle, the quasistationary ones at its largest Courant number (0.5); the default
-    leaves the key out of the specs (the digests of earlier runs hold)."""
+    one-step cycle, at the same Courant numbers as the midpoint cycle's; the default leaves the
+    key out of the specs (the digests of earlier runs hold)."""
     data = make_dataset(tmp_path)
     SPECS.clear()
     identify_dataset(data, tmp_path / "out", cells_per_radius=4, delta=1e-2,
@@ -782,7 +781,7 @@ def test_the_one_step_cycle_reaches_every_run(tmp_path):
     assert {s["time_integration"] for s in SPECS} == {"hancock"}
     adiabat = [s for s in SPECS if s["final_depth_ratio"] == 0.3]
     assert adiabat and {s["cfl"] for s in adiabat} == {0.4}
-    assert {s["cfl"] for s in SPECS if s["final_depth_ratio"] != 0.3} == {CFL_MAX_HANCOCK}
+    assert {s["cfl"] for s in SPECS if s["final_depth_ratio"] != 0.3} == {IDENTIFICATION_CFL}
     SPECS.clear()
     identify_dataset(data, tmp_path / "plain", cells_per_radius=4, delta=1e-2,
                      scheduler_address="synchronous", worker=fake_worker)

@@ -30,7 +30,7 @@ from soilpen.soil.exact import elastic_plastic_piston, uniaxial_shock
 from soilpen.soil.model import material_from_dict
 from soilpen.solver import hancock
 from soilpen.solver.contact import RigidHeadContact
-from soilpen.solver.stepper import CFL_MAX_HANCOCK, Numerics
+from soilpen.solver.stepper import CFL_MAX, Numerics
 from test_solver_convergence import pulse_l1_error  # tests/ is on sys.path under pytest
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "elastic_plastic_piston_copper.toml"
@@ -54,15 +54,15 @@ def test_second_order_on_the_smooth_pulse_and_more_accurate_than_the_midpoint_cy
 
 
 def test_the_largest_accepted_courant_number_is_stable():
-    """At CFL_MAX_HANCOCK (0.5) the pulse keeps its accuracy on every grid; the cycle blows
-    up at 0.6 on 400 cells (the reason for the limit), so that is refused by name."""
-    e = np.asarray(_pulse_errors("hancock", CFL_MAX_HANCOCK))
+    """At CFL_MAX (0.6, the midpoint cycle's limit too) the pulse keeps its order and its
+    accuracy in the r-z strip, whose cells all touch the axis. With the half-step hoop strain
+    rate taken from the cell's own u_r / r instead of the node velocities, this blew up at 0.6
+    on 400 cells (docs/solver.md, "The one-step cycle"); now 0.65 is still stable."""
+    e = np.asarray(_pulse_errors("hancock", CFL_MAX))
     assert np.all(np.log2(e[:-1] / e[1:]) > 1.9), e
     assert e[-1] < 0.01
-    with pytest.raises(ConfigError, match=r"cfl.*hancock"):
-        Numerics(cfl=0.6, time_integration="hancock")
-    with pytest.raises(ValueError, match="cfl"):
-        ReversedSettings(velocity_m_s=100.0, cfl=0.55, time_integration="hancock")
+    with pytest.raises(ConfigError, match="cfl"):
+        Numerics(cfl=0.8, time_integration="hancock")
 
 
 def test_an_unknown_cycle_is_refused_by_name():

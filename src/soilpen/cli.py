@@ -459,8 +459,8 @@ _CflOpt = Annotated[float | None, typer.Option("--cfl", help="Courant number, 0 
                                                "(default 0.4).")]
 _TimeIntegrationOpt = Annotated[str | None, typer.Option(
     "--time-integration", help="The solver's cycle: midpoint (default: the predictor-corrector, "
-    "two node solves a cycle) or hancock (one-step MUSCL-Hancock, one node solve a cycle, "
-    "cfl <= 0.5; docs/solver.md, 'The one-step cycle').")]
+    "two node solves a cycle) or hancock (one-step MUSCL-Hancock, one node solve a cycle; "
+    "docs/solver.md, 'The one-step cycle').")]
 _GradingOpt = Annotated[float | None, typer.Option("--grading", help="Growth ratio of the "
                                                    "cells away from the head, 1 to 1.2 "
                                                    "(default 1: square cells everywhere, as "
@@ -815,7 +815,7 @@ def identify(
     grading: _GradingOpt = None,
     cfl: Annotated[float | None, typer.Option(
         "--cfl", help="Courant number of the quasistationary runs, 0 < cfl <= 0.6 (default "
-        "0.6, 0.5 with --time-integration hancock; the adiabat's short runs keep 0.4).")
+        "0.6; the adiabat's short runs keep 0.4).")
     ] = None,
     mean_trials_per_step: Annotated[int, typer.Option(
         "--mean-trials-per-step", min=1, max=2, help="Slopes the mean series' search "

@@ -56,7 +56,7 @@ from soilpen.identify.yield_curve import (
 )
 from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
-from soilpen.solver.stepper import CFL_MAX_HANCOCK, TIME_INTEGRATIONS
+from soilpen.solver.stepper import TIME_INTEGRATIONS
 
 __all__ = ["YIELD_CURVE_FILE", "identify_dataset", "plot_identification"]
 
@@ -238,9 +238,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     cfl : float, optional
         Courant number of the quasistationary runs (the slope searches and the fitted
         forms); default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL` (0.6,
-        docs/identification.md), or the one-step cycle's largest, 0.5
-        (:data:`soilpen.solver.stepper.CFL_MAX_HANCOCK`). The short runs of the adiabat keep
-        the scenario's 0.4.
+        docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
     time_integration : str
         The solver's cycle in every run, the adiabat's included: "midpoint" (default) or
         "hancock", the one-step cycle (docs/solver.md, "The one-step cycle").
@@ -295,7 +293,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         raise ConfigError(f"time_integration: must be one of {', '.join(TIME_INTEGRATIONS)}, "
                           f"got {time_integration!r}")
     if cfl is None:
-        cfl = IDENTIFICATION_CFL if time_integration == "midpoint" else CFL_MAX_HANCOCK
+        cfl = IDENTIFICATION_CFL
     velocities = [float(v) for v in qs.velocity_m_s]
     base = [reversed_settings(v, cells_per_radius=cells_per_radius, diameter_m=d, head=head,
                               **{"cfl": float(cfl), "time_integration": time_integration,

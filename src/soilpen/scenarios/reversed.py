@@ -54,7 +54,6 @@ from soilpen.solver.contact import RigidHeadContact
 from soilpen.solver.mesh import penetration_grid
 from soilpen.solver.stepper import (
     CFL_MAX,
-    CFL_MAX_HANCOCK,
     Boundary,
     Numerics,
     Solver,
@@ -166,9 +165,6 @@ class ReversedSettings(RezoneOptions):
         if length <= (self.final_depth_ratio + 0.5) * d:
             raise ValueError(f"container_length_m ({length}) must exceed the final depth plus "
                              f"half a diameter ({(self.final_depth_ratio + 0.5) * d})")
-        if self.time_integration == "hancock" and self.cfl > CFL_MAX_HANCOCK:
-            raise ValueError(f"cfl ({self.cfl}) must be at most {CFL_MAX_HANCOCK} with "
-                             f"time_integration 'hancock'")
         window = self.force_window_depth_ratio
         if window is not None:
             h0, h1 = window

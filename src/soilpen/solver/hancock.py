@@ -12,7 +12,10 @@ values at t^{n+1/2}:
 * momentum: ``rho du/dt = div sigma`` in r-z, ``(d sigma_rr/dr + d sigma_rz/dz + (sigma_rr -
   sigma_tt)/r, d sigma_rz/dr + d sigma_zz/dz + sigma_rz/r)``, with the cell's r = V/A (the same
   hoop terms as the control-volume update: a uniform stress gives the same force);
-* pressure: ``dp/dt = -K div u`` with the tangent bulk modulus of the branch the cell is on
+* pressure: ``dp/dt = -K div u`` (the planar part of ``div u`` from the slopes, the hoop
+  strain rate from the last cycle's node velocities, as the cell update takes it: the cell's
+  own ``u_r / r`` made the cells next to the axis unstable from cfl 0.6) with the tangent bulk
+  modulus of the branch the cell is on
   (loading curve when a loading soil cell is compressed, the unloading slope c_inf^2 when it
   expands; the reversible curve of a solid), never below 0 for the soil (no tension);
 * deviator: the Jaumann rate, ``2 G dev(D)`` plus the rotation by the spin (to first order in
@@ -46,6 +49,7 @@ from soilpen.solver.kernels import (
     _U0,
     _U1,
     _U2,
+    _corner_c_dot,
     _corner_terms,
     _gather_row,
     _quad_area_volume,
@@ -202,9 +206,27 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         zl = z_long[c]
         zs = z_shear[c]
         tau = shear_strength[c]
+        # the hoop strain rate as the cell update takes it: the r-weighted volume rate of the
+        # node velocities less their planar divergence (docs/solver.md, "The one-step cycle":
+        # the cell's own u_r / r made the cells next to the axis unstable from cfl 0.6)
+        a_n = area[c]
+        v_n = volume[c]
+        if axisymmetric:
+            hh = 0.5 / a_n
+            div_planar = (hh * (v0r * (z1 - z3) + v1r * (z2 - z0) + v2r * (z3 - z1)
+                                + v3r * (z0 - z2))
+                          - hh * (v0z * (r1 - r3) + v1z * (r2 - r0) + v2z * (r3 - r1)
+                                  + v3z * (r0 - r2)))
+            dvol = (_corner_c_dot(r0, z0, r1, z1, r3, z3, v0r, v0z)
+                    + _corner_c_dot(r1, z1, r2, z2, r0, z0, v1r, v1z)
+                    + _corner_c_dot(r2, z2, r3, z3, r1, z1, v2r, v2z)
+                    + _corner_c_dot(r3, z3, r0, z0, r2, z2, v3r, v3z))
+            hoop_rate = dvol / v_n - div_planar
+        else:
+            hoop_rate = 0.0
         ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
             half_dt, axisymmetric, soil, cinf2, hydrodynamic,
-            (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, area[c] / volume[c]),
+            (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, a_n / v_n, hoop_rate),
             (ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j),
             (r0, r1, r2, r3, z0, z1, z2, z3))
         o_s_rr[c] = hrr
@@ -235,10 +257,11 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _half_step_cell(half_dt, axisymmetric, soil, cinf2, hydrodynamic, cell, slopes, geometry):
     """(p, s_rr, s_zz, s_rz, u_r, u_z) of one cell half a step on, from its state
-    ``cell`` = (u_r, u_z, s_rr, s_zz, s_rz, p, rho, z_long, z_shear, shear strength, A / V),
+    ``cell`` = (u_r, u_z, s_rr, s_zz, s_rz, p, rho, z_long, z_shear, shear strength, A / V,
+    hoop strain rate [1/s]: from the last cycle's node velocities, :func:`_one_step_run`),
     the logical slopes of u_r, u_z, sigma_rr, sigma_zz, sigma_rz (each in i then j) and its
     nodes at t^n (r0..r3, z0..z3): the module docstring's equations."""
-    ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, inv_rc = cell
+    ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, inv_rc, hoop_rate = cell
     ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j = slopes
     r0, r1, r2, r3, z0, z1, z2, z3 = geometry
     # logical -> physical gradients: q_i = grad q . x_i, q_j = grad q . x_j, with the cell's
@@ -265,7 +288,7 @@ def _half_step_cell(half_dt, axisymmetric, soil, cinf2, hydrodynamic, cell, slop
     huz = uz0 + half_dt * f_z / rc
     # pressure: the tangent bulk modulus of the branch (kernels: z_long = rho c_L,
     # z_shear = sqrt(rho G), c_L^2 = c_b^2 + 4/3 G / rho); the soil unloads along c_inf^2
-    div = dur_dr + duz_dz + ur0 * inv_rc
+    div = dur_dr + duz_dz + hoop_rate
     g_mod = zs * zs / rc
     k_tan = (zl * zl - 4.0 / 3.0 * zs * zs) / rc
     k_bulk = rc * cinf2 if (soil and div > 0.0) else k_tan

@@ -49,11 +49,6 @@ PARALLEL_MIN_CELLS = 10_000 if numba.config.THREADING_LAYER == "workqueue" else 
 #: The time integrations of a cycle (``Numerics.time_integration``).
 TIME_INTEGRATIONS = ("midpoint", "hancock")
 
-CFL_MAX_HANCOCK = 0.5
-"""Largest Courant number accepted for the one-step cycle: on the smooth elastic pulse in an
-r-z strip (tests/test_solver_convergence.py) it is stable to 0.58 and blows up at 0.6 on 400
-cells, where the midpoint cycle is stable to 0.65 (planar strips: both to 0.7)."""
-
 
 @dataclass(frozen=True)
 class Numerics:
@@ -112,9 +107,6 @@ class Numerics:
                               f"{', '.join(TIME_INTEGRATIONS)}, got {self.time_integration!r}")
         if not (0.0 < self.cfl <= CFL_MAX):
             raise ConfigError(f"numerics.cfl: must be in (0, {CFL_MAX}], got {self.cfl}")
-        if self.time_integration == "hancock" and self.cfl > CFL_MAX_HANCOCK:
-            raise ConfigError(f"numerics.cfl: must be at most {CFL_MAX_HANCOCK} with "
-                              f"time_integration 'hancock', got {self.cfl}")
         if not (0.0 < self.max_volume_change < 1.0):
             raise ConfigError("numerics.max_volume_change: must be in (0, 1), got "
                               f"{self.max_volume_change}")
