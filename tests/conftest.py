@@ -29,7 +29,7 @@ def out_dir(tmp_path):
 
 
 @pytest.fixture
-def ctrl_c_in_cycle(monkeypatch):
+def ctrl_c_in_cycle(monkeypatch, request):
     """``ctrl_c_in_cycle(n)``: SIGINT arrives inside cycle ``n`` of every solver (after its
     step, before the scenario's loop goes on), as a user's Ctrl-C would."""
     import math
@@ -40,12 +40,13 @@ def ctrl_c_in_cycle(monkeypatch):
     step = Solver.step
 
     def arm(cycle: int) -> None:
-        # the scenarios take Ctrl-C only over Python's own handler (scenarios._interrupt): say
-        # so if an earlier test left another one (seen once, in a fresh clone: both Ctrl-C
-        # tests "did not raise"; not reproduced since)
-        handler = signal.getsignal(signal.SIGINT)
-        assert handler is signal.default_int_handler, (
-            f"SIGINT handler left by an earlier test: {handler!r}")
+        # The scenarios take Ctrl-C only over Python's own handler (scenarios._interrupt).
+        # A process started in the background by a non-interactive shell (``cmd &`` in a
+        # script) inherits SIGINT ignored, and Python then installs no handler: the test
+        # stands for a user at a terminal, so it gets Python's default handler for its
+        # duration (both Ctrl-C tests "did not raise" in such a run: SIG_IGN, 2026-12-18).
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
 
         def interrupted(self, dt_max=math.inf):
             info = step(self, dt_max)
