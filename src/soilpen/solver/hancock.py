@@ -49,12 +49,12 @@ from soilpen.solver.kernels import (
     _U0,
     _U1,
     _U2,
+    _cell_slopes,
     _corner_c_dot,
     _corner_terms,
     _gather_row,
     _quad_area_volume,
     _serial_twin,
-    _slopes,
     _vector_runs,
 )
 
@@ -190,18 +190,15 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         srz0 = s_rz[c]
         ur0 = u_r[c]
         uz0 = u_z[c]
-        # limited logical slopes of the velocity and the total stress, as the midpoint
-        # cycle's corner terms take them (kernels._corner_cell)
-        ur_i, ur_j = _slopes(ur0, has_l, u_r[cl], has_r, u_r[cr_], has_d, u_r[cd], has_u,
-                             u_r[cu], second_order)
-        uz_i, uz_j = _slopes(uz0, has_l, u_z[cl], has_r, u_z[cr_], has_d, u_z[cd], has_u,
-                             u_z[cu], second_order)
-        grr_i, grr_j = _slopes(srr0 - pc, has_l, s_rr[cl] - p[cl], has_r, s_rr[cr_] - p[cr_],
-                               has_d, s_rr[cd] - p[cd], has_u, s_rr[cu] - p[cu], second_order)
-        gzz_i, gzz_j = _slopes(szz0 - pc, has_l, s_zz[cl] - p[cl], has_r, s_zz[cr_] - p[cr_],
-                               has_d, s_zz[cd] - p[cd], has_u, s_zz[cu] - p[cu], second_order)
-        grz_i, grz_j = _slopes(srz0, has_l, s_rz[cl], has_r, s_rz[cr_], has_d, s_rz[cd],
-                               has_u, s_rz[cu], second_order)
+        # the limited logical slopes the midpoint cycle's corner terms take
+        slopes = _cell_slopes(
+            has_l, has_r, has_d, has_u, second_order,
+            (ur0, u_r[cl], u_r[cr_], u_r[cd], u_r[cu]),
+            (uz0, u_z[cl], u_z[cr_], u_z[cd], u_z[cu]),
+            (srr0, s_rr[cl], s_rr[cr_], s_rr[cd], s_rr[cu]),
+            (szz0, s_zz[cl], s_zz[cr_], s_zz[cd], s_zz[cu]),
+            (srz0, s_rz[cl], s_rz[cr_], s_rz[cd], s_rz[cu]),
+            (pc, p[cl], p[cr_], p[cd], p[cu]))
         rc = rho[c]
         zl = z_long[c]
         zs = z_shear[c]
@@ -227,8 +224,7 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
             half_dt, axisymmetric, soil, cinf2, hydrodynamic,
             (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, a_n / v_n, hoop_rate),
-            (ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j),
-            (r0, r1, r2, r3, z0, z1, z2, z3))
+            slopes, (r0, r1, r2, r3, z0, z1, z2, z3))
         o_s_rr[c] = hrr
         o_s_zz[c] = hzz
         o_p[c] = ph
@@ -246,8 +242,7 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         o_volume[c] = v_h
         res = _corner_terms(
             axisymmetric, soil, a_ad, b_ad, hur, huz, hrr - ph, hzz - ph, hrz,
-            (ur_i, ur_j, uz_i, uz_j, grr_i, grr_j, gzz_i, gzz_j, grz_i, grz_j),
-            (zl, zs, rc, rho_star[c], tau), (r0h, r1h, r2h, r3h), (z0h, z1h, z2h, z3h),
+            slopes, (zl, zs, rc, rho_star[c], tau), (r0h, r1h, r2h, r3h), (z0h, z1h, z2h, z3h),
             (v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z))
         for k in range(4):
             for q in range(5):

@@ -539,13 +539,25 @@ def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a
     rho_star; ``rn``, ``zn``: its node positions; ``vel``: the previous node velocities
     (r, z of nodes 0..3).
     """
+    slopes = _cell_slopes(has_l, has_r, has_d, has_u, second_order, ur5, uz5, rr5, zz5, rz5, p5)
+    pc = p5[0]
+    return _corner_terms(axisymmetric, soil, a_ad, b_ad, ur5[0], uz5[0], rr5[0] - pc,
+                         zz5[0] - pc, rz5[0], slopes, cell, rn, zn, vel)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _cell_slopes(has_l, has_r, has_d, has_u, second_order, ur5, uz5, rr5, zz5, rz5, p5):
+    """The limited logical slopes of u_r, u_z, sigma_rr, sigma_zz, sigma_rz of one cell, each
+    in i then j (a 10-tuple, :func:`_slopes`), from the values of the cell and of its left,
+    right, down and up neighbours (``ur5 ... p5`` as in :func:`_corner_cell`; the stresses as
+    deviator and pressure). The midpoint cycle's corner terms and the one-step cycle's
+    half-step state (soilpen.solver.hancock) take the same slopes."""
     ur0, ur_l, ur_r, ur_d, ur_u = ur5
     uz0, uz_l, uz_r, uz_d, uz_u = uz5
     rr0, rr_l, rr_r, rr_d, rr_u = rr5
     zz0, zz_l, zz_r, zz_d, zz_u = zz5
     srz0, rz_l, rz_r, rz_d, rz_u = rz5
     pc, p_l, p_r, p_d, p_u = p5
-    # limited slopes of u_r, u_z, sigma_rr, sigma_zz, sigma_rz
     ur_i, ur_j = _slopes(ur0, has_l, ur_l, has_r, ur_r, has_d, ur_d, has_u, ur_u, second_order)
     uz_i, uz_j = _slopes(uz0, has_l, uz_l, has_r, uz_r, has_d, uz_d, has_u, uz_u, second_order)
     srr_i, srr_j = _slopes(rr0 - pc, has_l, rr_l - p_l, has_r, rr_r - p_r,
@@ -554,9 +566,7 @@ def _corner_cell(has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a
                            has_d, zz_d - p_d, has_u, zz_u - p_u, second_order)
     srz_i, srz_j = _slopes(srz0, has_l, rz_l, has_r, rz_r, has_d, rz_d, has_u, rz_u,
                            second_order)
-    return _corner_terms(axisymmetric, soil, a_ad, b_ad, ur0, uz0, rr0 - pc, zz0 - pc, srz0,
-                         (ur_i, ur_j, uz_i, uz_j, srr_i, srr_j, szz_i, szz_j, srz_i, srz_j),
-                         cell, rn, zn, vel)
+    return (ur_i, ur_j, uz_i, uz_j, srr_i, srr_j, szz_i, szz_j, srz_i, srz_j)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
