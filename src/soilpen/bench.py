@@ -58,7 +58,7 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
     import numba
 
     from soilpen.scenarios.reversed import ReversedRun, ReversedSettings
-    from soilpen.solver.stepper import set_threads
+    from soilpen.solver.stepper import TIME_INTEGRATIONS, set_threads
 
     if cells < 200:
         raise ConfigError(f"cells: at least 200, got {cells}")
@@ -73,12 +73,11 @@ def run_benchmark(cells: int = 80_000, repeats: int = 5, threads: list[int] | No
             raise ConfigError(f"threads: must be >= 1, got {t}")
     # cells = ni * nj with nj = 2 ni and ni = 5 m (container radius 2.5 d = 5 R)
     m = max(2, round(math.sqrt(cells / 2.0) / 5.0))
-    try:
-        settings = ReversedSettings(head="flat", velocity_m_s=335.0, cells_per_radius=m,
-                                    final_depth_ratio=1.5, time_integration=time_integration)
-    except ValueError as exc:
-        raise ConfigError(f"time_integration: must be 'midpoint' or 'hancock', got "
-                          f"{time_integration!r}") from exc
+    if time_integration not in TIME_INTEGRATIONS:
+        raise ConfigError(f"time_integration: must be one of {', '.join(TIME_INTEGRATIONS)}, "
+                          f"got {time_integration!r}")
+    settings = ReversedSettings(head="flat", velocity_m_s=335.0, cells_per_radius=m,
+                                final_depth_ratio=1.5, time_integration=time_integration)
     report: dict[str, Any] = {
         "problem": {
             "description": "reversed experiment, flat head d = 20 mm at 335 m/s into dry_sand, "

@@ -52,13 +52,7 @@ from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
 from soilpen.solver.contact import RigidHeadContact
 from soilpen.solver.mesh import penetration_grid
-from soilpen.solver.stepper import (
-    CFL_MAX,
-    Boundary,
-    Numerics,
-    Solver,
-    set_threads,
-)
+from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
 
 Progress = Callable[[float, str], None]
 

@@ -300,10 +300,10 @@ class RigidHeadContact:
                 - self._predictor_dt_s * self._force_predictor_N / self.mass_kg)
 
     def anticipate(self, stage_dt: float, vel: tuple[np.ndarray, ...]) -> None:
-        """Set the normal velocity of the candidates that would reach the head within
-        ``stage_dt`` to the one the contact will impose (:func:`contact_anticipate`; in place,
-        on an estimate of the node velocities). After :meth:`prepare`; prescribed velocity
-        only."""
+        """Give the candidates that would reach the head within ``stage_dt`` the normal
+        velocity the contact will impose and the head's tangential velocity
+        (:func:`contact_anticipate`; in place, on an estimate of the node velocities). After
+        :meth:`prepare`; prescribed velocity only."""
         if self.mass_kg is not None:
             raise SimulationError("rigid-head contact: a body of finite mass needs the midpoint "
                                   "cycle (time_integration = 'midpoint')")
