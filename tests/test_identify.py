@@ -19,12 +19,18 @@ from typer.testing import CliRunner
 from soilpen import cli
 from soilpen.errors import ConfigError, SimulationError
 from soilpen.experiments.data import load_dataset
-from soilpen.identify.adiabat import estimate_adiabat_1d, refine_adiabat
-from soilpen.identify.pipeline import identify_dataset, plot_identification
+from soilpen.identify.adiabat import (
+    estimate_adiabat_1d,
+    estimate_adiabat_uniaxial,
+    refine_adiabat,
+    uniaxial_peak_force_N,
+)
+from soilpen.identify.pipeline import identify_dataset, peak_run_depth_ratio, plot_identification
 from soilpen.identify.runner import run_adaptive, run_many
 from soilpen.identify.synthetic import make_synthetic_dataset, write_dataset
 from soilpen.identify.yield_curve import (
     IDENTIFICATION_CFL,
+    IDENTIFICATION_TIME_INTEGRATION,
     SequentialIdentification,
     SlopeSearch,
     evaluate_yield,
@@ -38,13 +44,21 @@ from soilpen.identify.yield_curve import (
     reversed_spec,
 )
 from soilpen.soil.exact import peak_force_1d_estimate
-from soilpen.soil.model import LinearYield, PiecewiseLinearYield, SaturatingYield, yield_from_config
+from soilpen.soil.model import (
+    GrigoryanSoil,
+    LinearYield,
+    PiecewiseLinearYield,
+    SaturatingYield,
+    yield_from_config,
+)
 from soilpen.soil.presets import get_preset
 
 # --------------------------------------------------------------------------- analytic stand-in
 
 #: Yield part factor and "grid" factor of the stand-in model (arbitrary, fixed).
 K_YIELD = 2.0
+#: Final H/d of the adiabat's short runs on the tests' m = 4 grids.
+PEAK_DEPTH_RATIO = peak_run_depth_ratio(4)
 PEAK_FACTOR = 1.3
 CALLS: list[float] = []
 #: Settings of every stand-in run, in order.
@@ -61,7 +75,8 @@ def face_pressure(rho0, v):
 
 
 def fake_worker(spec, run_dir):
-    """F = S (p_face + K sigma_y(p_face)); peak = PEAK_FACTOR x the 1D estimate."""
+    """F = S (p_face + K sigma_y(p_face)); peak = PEAK_FACTOR x the plane shock's force (the
+    uniaxial estimate, with the run's own yield curve)."""
     s = spec["settings"]
     mat = s["material"]
     v = s["velocity_m_s"]
@@ -73,9 +88,9 @@ def fake_worker(spec, run_dir):
     force = area * (p + K_YIELD * sig)
     window = s.get("force_window_depth_ratio")
     return {"quasistationary_force_N": force,
-            "peak_force_N": PEAK_FACTOR * peak_force_1d_estimate(
-                mat["density_kg_m3"], mat["adiabat_intercept_m_s"], mat["adiabat_slope"], v,
-                area),
+            "peak_force_N": PEAK_FACTOR * float(uniaxial_peak_force_N(
+                GrigoryanSoil.model_validate(mat), mat["adiabat_intercept_m_s"],
+                mat["adiabat_slope"], v, area)[0]),
             "mean_face_pressure_Pa": p, "plateau_found": True,
             "plateau_depth_ratio": list(WINDOW), "force_window_depth_ratio": window,
             # a different number over a fixed window, to see which one is used
@@ -112,9 +127,16 @@ PIPELINE_VELOCITIES = (60.0, 180.0, 335.0)
 def make_dataset(tmp_path, pattern=(-0.01, 0.0, 0.01), velocities=PIPELINE_VELOCITIES):
     """Dataset of the stand-in at the true curve, shots symmetric about it: exact means."""
     truth = []
+    sand = get_preset("dry_sand")
+    # the peaks with the yield curve the adiabat's runs take (the identification's initial
+    # linear one): then A, b are recoverable exactly, as a constant grid factor is removed
+    initial = sand.with_yield(LinearYield(sigma0_Pa=0.01e6, mu=1.0))
     for v in velocities:
         res = fake_worker({"settings": {"velocity_m_s": v, "diameter_m": D, "material": {
-            **get_preset("dry_sand").model_dump(mode="json")}}}, None)
+            **sand.model_dump(mode="json")}}}, None)
+        res["peak_force_N"] = fake_worker({"settings": {"velocity_m_s": v, "diameter_m": D,
+                                                        "material": initial.model_dump(
+                                                            mode="json")}}, None)["peak_force_N"]
         truth.append({"velocity_m_s": v, "settings": {"diameter_m": D}, "results": res})
     rows = []
     for item in truth:
@@ -190,17 +212,43 @@ def test_slope_search_survives_a_nearly_flat_secant():
 
 def test_slope_search_goes_to_the_end_of_the_range_when_the_force_stalls():
     """As in the m = 20 identification of m = 10 data at 180 m/s: below alpha = 1 the force
-    rises again as the slope falls, above a target it never reaches. Two steps that bring it
-    no closer send the search to alpha = 0, which shows the target out of reach."""
-    f = lambda a: 45.0 + 5.0 * a if a >= 1.0 else 52.0 - 2.0 * a  # noqa: E731
+    stays flat as the slope falls, above a target it never reaches. Two steps that bring it
+    no closer send the search to alpha = 0, which shows the target out of reach. Where it
+    rises again as the slope falls (as it did there), by more than delta, the search ends
+    without that probe."""
+    for below_one, status, runs in ((lambda a: 50.0 - 0.2 * a, "zero slope", 5),
+                                    (lambda a: 52.0 - 2.0 * a, "rises as the slope falls", 3)):
+        search = SlopeSearch(target_N=40.0, alpha_start=1.36, delta=0.02)
+        while (a := search.propose()) is not None:
+            search.feed(a, 45.0 + 5.0 * a if a >= 1.0 else below_one(a))
+        assert not search.converged
+        assert status in search.status
+        # flat: 1.36, the secant's 1.05, two stalled steps, 0; rising: 1.36, 1.05, then a
+        # bold step down that raised the force by 2.5 %
+        assert len(search.points) == runs
+        assert (search.points[-1][0] == 0.0) == (status == "zero slope")
+    assert search.best == search.points[1]
+
+
+def test_slope_search_stops_where_a_lower_slope_raises_the_force():
+    """Above the target with no bracket, a lower slope that raises the force by more than
+    delta ends the search (the best trial kept): in the identifications on record no search
+    reached its target after that. A rise within delta (the grid's scatter) does not."""
     search = SlopeSearch(target_N=40.0, alpha_start=1.36, delta=0.02)
     while (a := search.propose()) is not None:
-        search.feed(a, f(a))
+        search.feed(a, 60.0 - 10.0 * a)  # falls as the slope rises
     assert not search.converged
-    assert "zero slope" in search.status
-    assert [a for a, _ in search.points][-1] == 0.0
-    assert len(search.points) == 5  # 1.36, the secant's 1.05, two stalled steps, 0
-    assert search.best == search.points[1]
+    assert "rises as the slope falls" in search.status
+    assert len(search.points) == 2 and search.best == search.points[0]
+    scatter = SlopeSearch(target_N=40.0, alpha_start=1.36, delta=0.02)
+    scatter.feed(1.36, 46.0)
+    scatter.feed(scatter.propose(), 46.0 * 1.015)
+    assert not scatter.finished
+    # below the target the search goes on (a bracket may still come: lower series, 335 m/s)
+    below = SlopeSearch(target_N=40.0, alpha_start=1.36, delta=0.02)
+    below.feed(1.36, 30.0)
+    below.feed(below.propose(), 28.0)
+    assert not below.finished
 
 
 def test_slope_search_takes_a_geometric_step_where_the_force_scatters():
@@ -684,18 +732,65 @@ def test_adiabat_1d_estimate_is_exact_on_1d_data():
     assert fit.slope == pytest.approx(2.3, rel=1e-9)
 
 
+def test_adiabat_uniaxial_estimate_is_exact_on_uniaxial_data():
+    sand = get_preset("dry_sand")
+    v = np.array(VELOCITIES)
+    f = uniaxial_peak_force_N(sand, 455.0, 2.3, v, AREA)
+    # the deviator: the plane shock's force is above the 1D formula's, most at low speed
+    ratio = f / peak_force_1d_estimate(1720.0, 455.0, 2.3, v, AREA)
+    assert np.all(ratio > 1.02) and ratio[0] > 1.2 and np.all(np.diff(ratio) < 0)
+    fit = estimate_adiabat_uniaxial(v, f, material=sand, area_m2=AREA)
+    assert fit.method == "uniaxial_estimate"
+    assert fit.intercept_m_s == pytest.approx(455.0, rel=1e-6)
+    assert fit.slope == pytest.approx(2.3, rel=1e-6)
+
+
+def test_uniaxial_peak_force_is_the_1d_formula_without_strength_on_the_adiabat():
+    """No yield curve and an end state on the adiabat (p >= p2): the plane shock is
+    D = A + b u exactly, so both forces agree (an independent check of the uniaxial one)."""
+    sand = get_preset("dry_sand_hydrodynamic")
+    v = np.array([300.0, 335.0, 450.0])  # end pressures above p2 = 150 MPa
+    np.testing.assert_allclose(uniaxial_peak_force_N(sand, 455.0, 2.3, v, AREA),
+                               peak_force_1d_estimate(1720.0, 455.0, 2.3, v, AREA), rtol=1e-8)
+
+
+@pytest.mark.parametrize("velocity", [48.0, 335.0])
+def test_the_short_run_holds_the_first_contact_peak(velocity):
+    """A real short run of the adiabat (m = 4, flat head): the peak comes in the first half of
+    peak_run_depth_ratio(4), and a run twice as long finds no higher one."""
+    from soilpen.scenarios.reversed import ReversedSettings, run_reversed
+
+    depth = peak_run_depth_ratio(4)
+    assert depth == 0.25 and peak_run_depth_ratio(20) == 0.1
+    runs = {}
+    for ratio in (depth, 2 * depth):
+        base = reversed_settings(velocity, cells_per_radius=4, container_diameter_ratio=5.0,
+                                 final_depth_ratio=ratio, grading=1.05)
+        spec = reversed_spec(base, get_preset("dry_sand"))
+        runs[ratio] = run_reversed(ReversedSettings.model_validate(spec["settings"]))
+    short = runs[depth]
+    assert short["time_of_peak_s"] * velocity / D <= 0.5 * depth
+    # (the two runs' steps differ in the last digits: each ends on its own final time)
+    assert runs[2 * depth]["peak_force_N"] == pytest.approx(short["peak_force_N"], rel=1e-9)
+
+
 def test_adiabat_refinement_removes_a_constant_grid_factor(tmp_path):
-    """The stand-in's peak is 1.3 x the 1D value: the 1D estimate is off by 1.3, one
+    """The stand-in's peak is 1.3 x the plane shock's: the uniaxial estimate is off, one
     correction must give the true A, b, and its check batch a zero misfit."""
     v = np.array(VELOCITIES)
-    f = PEAK_FACTOR * peak_force_1d_estimate(1720.0, 455.0, 2.3, v, AREA)
+    sand = get_preset("dry_sand")
+    f = PEAK_FACTOR * uniaxial_peak_force_N(sand, 455.0, 2.3, v, AREA)
     base = [reversed_settings(x, cells_per_radius=4, final_depth_ratio=0.3) for x in v]
-    fit = refine_adiabat(v, f, material=get_preset("dry_sand"), base_settings=base,
+    fit = refine_adiabat(v, f, material=sand, base_settings=base,
                          run=sync_run(tmp_path / "c"), iterations=1)
-    assert fit.iterations[0]["intercept_m_s"] == pytest.approx(1.3 * 455.0, rel=1e-9)
-    assert fit.intercept_m_s == pytest.approx(455.0, rel=1e-9)
-    assert fit.slope == pytest.approx(2.3, rel=1e-9)
-    assert fit.iterations[-1]["objective"] < 1e-9
+    start = estimate_adiabat_uniaxial(v, f, material=sand, area_m2=AREA)
+    assert fit.iterations[0]["intercept_m_s"] == pytest.approx(start.intercept_m_s, rel=1e-6)
+    assert abs(start.intercept_m_s / 455.0 - 1.0) > 0.1  # the start is off ...
+    assert fit.iterations[0]["correction_factor"] == pytest.approx([PEAK_FACTOR] * v.size,
+                                                                   rel=0.05)
+    assert fit.intercept_m_s == pytest.approx(455.0, rel=1e-6)  # ... one correction is not
+    assert fit.slope == pytest.approx(2.3, rel=1e-6)
+    assert fit.iterations[-1]["objective"] < 1e-6
 
 
 # --------------------------------------------------------------------------- pipeline, cache
@@ -761,35 +856,49 @@ def test_grading_override_reaches_every_run(tmp_path):
                      settings_overrides={"grading": 1.1})
     assert SPECS
     assert {s["grading"] for s in SPECS} == {1.1}
-    assert {s["final_depth_ratio"] for s in SPECS} >= {0.3}  # the adiabat's short runs too
+    # the adiabat's short runs too
+    assert {s["final_depth_ratio"] for s in SPECS} >= {PEAK_DEPTH_RATIO}
     # the quasistationary runs at the identification's Courant number, the adiabat's at 0.4
-    adiabat = [s for s in SPECS if s["final_depth_ratio"] == 0.3]
+    adiabat = [s for s in SPECS if s["final_depth_ratio"] == PEAK_DEPTH_RATIO]
     assert adiabat and {s["cfl"] for s in adiabat} == {0.4}
-    assert {s["cfl"] for s in SPECS if s["final_depth_ratio"] != 0.3} == {IDENTIFICATION_CFL}
+    quasistationary = [s for s in SPECS if s["final_depth_ratio"] != PEAK_DEPTH_RATIO]
+    assert {s["cfl"] for s in quasistationary} == {IDENTIFICATION_CFL}
 
 
-def test_the_one_step_cycle_reaches_every_run(tmp_path):
-    """time_integration="hancock": every run, the adiabat's short runs included, on the
-    one-step cycle, at the same Courant numbers as the midpoint cycle's; the default leaves the
-    key out of the specs (the digests of earlier runs hold)."""
+def test_the_cycles_reach_their_runs(tmp_path):
+    """By default every quasistationary run on the one-step cycle
+    (IDENTIFICATION_TIME_INTEGRATION), at the identification's Courant number, and the
+    adiabat's short runs on the midpoint cycle at 0.4 (their peaks depend on the cycle), the
+    key left out of their specs (the digests of earlier short runs hold);
+    peak_time_integration="hancock" moves those too; time_integration="midpoint" puts every
+    run on the midpoint cycle, the key left out of every spec."""
+    assert IDENTIFICATION_TIME_INTEGRATION == "hancock"
     data = make_dataset(tmp_path)
-    SPECS.clear()
-    identify_dataset(data, tmp_path / "out", cells_per_radius=4, delta=1e-2,
-                     scheduler_address="synchronous", worker=fake_worker,
-                     time_integration="hancock")
-    assert SPECS
-    assert {s["time_integration"] for s in SPECS} == {"hancock"}
-    adiabat = [s for s in SPECS if s["final_depth_ratio"] == 0.3]
-    assert adiabat and {s["cfl"] for s in adiabat} == {0.4}
-    assert {s["cfl"] for s in SPECS if s["final_depth_ratio"] != 0.3} == {IDENTIFICATION_CFL}
-    SPECS.clear()
-    identify_dataset(data, tmp_path / "plain", cells_per_radius=4, delta=1e-2,
-                     scheduler_address="synchronous", worker=fake_worker)
-    assert SPECS and not any("time_integration" in s for s in SPECS)
-    with pytest.raises(ConfigError, match="time_integration"):
-        identify_dataset(data, tmp_path / "bad", cells_per_radius=4,
-                         scheduler_address="synchronous", worker=fake_worker,
-                         time_integration="euler")
+
+    def specs(out, **kwargs):
+        SPECS.clear()
+        identify_dataset(data, tmp_path / out, cells_per_radius=4, delta=1e-2,
+                         scheduler_address="synchronous", worker=fake_worker, **kwargs)
+        short = [s for s in SPECS if s["final_depth_ratio"] == PEAK_DEPTH_RATIO]
+        long = [s for s in SPECS if s["final_depth_ratio"] != PEAK_DEPTH_RATIO]
+        assert short and long
+        return short, long
+
+    short, long = specs("default")
+    assert {s.get("time_integration") for s in long} == {"hancock"}
+    assert not any("time_integration" in s for s in short)
+    assert {s["cfl"] for s in short} == {0.4}
+    assert {s["cfl"] for s in long} == {IDENTIFICATION_CFL}
+    short, long = specs("peaks", peak_time_integration="hancock")
+    assert {s.get("time_integration") for s in short + long} == {"hancock"}
+    short, long = specs("plain", time_integration="midpoint")
+    assert not any("time_integration" in s for s in short + long)
+    for name in ("time_integration", "peak_time_integration"):
+        with pytest.raises(ConfigError, match=name):
+            identify_dataset(data, tmp_path / "bad", cells_per_radius=4,
+                             scheduler_address="synchronous", worker=fake_worker,
+                             **{name: "euler"})
+        assert not (tmp_path / "bad").exists()  # refused before the folder is made
 
 
 def test_identify_dataset_resumes_after_interruption(tmp_path):
@@ -923,3 +1032,9 @@ def test_cli_identify_passes_options(tmp_path, monkeypatch):
     result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
                                      "--cfl", "1.5"])
     assert result.exit_code == 2 and "cfl" in result.output
+    assert "time_integration" not in seen and "peak_time_integration" not in seen
+    result = runner.invoke(cli.app, ["identify", "d.csv", "--out", str(tmp_path / "o"),
+                                     "--time-integration", "hancock",
+                                     "--peak-time-integration", "hancock"])
+    assert result.exit_code == 0, result.output
+    assert seen["time_integration"] == seen["peak_time_integration"] == "hancock"

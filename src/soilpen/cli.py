@@ -820,7 +820,12 @@ def identify(
     mean_trials_per_step: Annotated[int, typer.Option(
         "--mean-trials-per-step", min=1, max=2, help="Slopes the mean series' search "
         "evaluates at once after each velocity's first trial (1: one at a time).")] = 1,
-    time_integration: _TimeIntegrationOpt = None,
+    time_integration: Annotated[str | None, typer.Option(
+        "--time-integration", help="The cycle of the quasistationary runs: hancock (default: "
+        "one-step; docs/solver.md, 'The one-step cycle') or midpoint.")] = None,
+    peak_time_integration: Annotated[str | None, typer.Option(
+        "--peak-time-integration", help="The cycle of the adiabat's short runs: midpoint "
+        "(default) or hancock (their peaks depend on it: docs/identification.md).")] = None,
 ) -> None:
     """Identify the shock adiabat and the yield curve sigma_y(p) from reversed experiments.
 
@@ -842,7 +847,8 @@ def identify(
                           scheduler_address=scheduler, progress=progress,
                           settings_overrides=_given(grading=grading) or None,
                           mean_trials_per_step=mean_trials_per_step,
-                          **_given(cfl=cfl, time_integration=time_integration))
+                          **_given(cfl=cfl, time_integration=time_integration,
+                                   peak_time_integration=peak_time_integration))
         table = {"adiabat_A_m_s": (summary.get("adiabat") or {}).get("intercept_m_s"),
                  "adiabat_b": (summary.get("adiabat") or {}).get("slope"),
                  "runs_distinct": summary.get("runs_distinct")}

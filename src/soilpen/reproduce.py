@@ -249,7 +249,7 @@ def plan_for(mode: str) -> ReproducePlan:
             identify_min_velocity_m_s=None, identify_corridor=True,
             identify_adiabat=True, adiabat_iterations=1, identify_delta=0.02,
             identify_max_evaluations=14, identify_final_depth_ratio=None,
-            identify_container_ratio=None, peak_depth_ratio=0.3,
+            identify_container_ratio=None, peak_depth_ratio=0.1,
             convergence_head="flat", convergence_velocity_m_s=335.0,
             convergence_cells_per_radius=(5, 10, 20, 40),
             inertia_cells_per_radius=10, inertia_velocities_m_s=(250.0, 350.0, 500.0),
@@ -790,7 +790,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, data: str | Path | No
     if not plan.identify_adiabat:
         reduced.append("no adiabat identification (the preset's A, b kept)")
     elif plan.adiabat_iterations == 0:
-        reduced.append("adiabat: 1D estimate only, checked by one batch, not refined")
+        reduced.append("adiabat: the uniaxial estimate only, checked by one batch, not refined")
     reduced.append(f"m = {plan.identify_cells_per_radius}")
     ident_results = {
         "reduced": plan.mode != "full",
@@ -801,7 +801,8 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, data: str | Path | No
         "cells_per_radius": plan.identify_cells_per_radius,
         "adiabat": (None if ident.get("adiabat") is None else
                     {k: ident["adiabat"].get(k) for k in ("intercept_m_s", "slope", "method")}
-                    | {"one_d_estimate": ident["adiabat"].get("one_d_estimate")}),
+                    | {k: ident["adiabat"].get(k) for k in ("one_d_estimate",
+                                                            "uniaxial_estimate")}),
         "experiment": ident["experiment"],
         "nodes_mean": [{k: n.get(k) for k in ("velocity_m_s", "pressure_Pa",
                                               "yield_stress_Pa", "slope", "target_force_N",

@@ -35,10 +35,17 @@ from typing import Any
 import numpy as np
 
 from soilpen.errors import ConfigError, DataError
-from soilpen.identify.adiabat import AdiabatFit, estimate_adiabat_1d, refine_adiabat, with_adiabat
+from soilpen.identify.adiabat import (
+    AdiabatFit,
+    estimate_adiabat_1d,
+    estimate_adiabat_uniaxial,
+    refine_adiabat,
+    with_adiabat,
+)
 from soilpen.identify.runner import shared_scheduler
 from soilpen.identify.yield_curve import (
     IDENTIFICATION_CFL,
+    IDENTIFICATION_TIME_INTEGRATION,
     FollowUpRun,
     SequentialIdentification,
     YieldIdentification,
@@ -58,14 +65,27 @@ from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
 from soilpen.solver.stepper import TIME_INTEGRATIONS
 
-__all__ = ["YIELD_CURVE_FILE", "identify_dataset", "plot_identification"]
+__all__ = ["PEAK_DEPTH_RATIO", "YIELD_CURVE_FILE", "identify_dataset", "peak_run_depth_ratio",
+           "plot_identification"]
 
 YIELD_CURVE_FILE = "yield_curve.csv"
+#: Shortest final H/d of the adiabat's short runs (:func:`peak_run_depth_ratio`).
+PEAK_DEPTH_RATIO = 0.1
 FIG2_FILE = "fig2_quasistationary_force.png"
 FIG3_FILE = "fig3_yield_curve.png"
 FORMS = ("saturating", "two_link", "linear")
 
 ProgressCallback = Callable[[int, int, int, str], None]
+
+
+def peak_run_depth_ratio(cells_per_radius: int) -> float:
+    """Final H/d of the adiabat's short runs on a grid of m cells per radius:
+    ``max(PEAK_DEPTH_RATIO, 1 / m)``. A flat head's first-contact peak comes after a fixed
+    number of cycles, by H/d 0.5 / m at most (m = 10 to 160, 48 to 335 m/s:
+    benchmarks/peak_grid_series.py, docs/identification.md "The first-contact peak on a grid
+    series"), so the peak falls in the first half of the run, and the runs cost in
+    proportion to their depth (they had 0.3 before 2026-12-18)."""
+    return max(PEAK_DEPTH_RATIO, 1.0 / float(cells_per_radius))
 
 
 class _Runs:
@@ -193,13 +213,14 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                      sigma0_Pa: float = 0.01e6, initial_slope: float = 1.0,
                      identify_adiabat: bool = True, adiabat_iterations: int = 1,
                      corridor: bool = True, cfl: float | None = None,
-                     time_integration: str = "midpoint",
+                     time_integration: str = IDENTIFICATION_TIME_INTEGRATION,
+                     peak_time_integration: str = "midpoint",
                      mean_trials_per_step: int = 1,
                      cache_dir: str | Path | None = None,
                      worker: Callable | None = None, n_workers: int = 2,
                      max_evaluations: int = 14,
                      settings_overrides: Mapping[str, Any] | None = None,
-                     peak_depth_ratio: float = 0.3,
+                     peak_depth_ratio: float | None = None,
                      figures: bool = True) -> dict[str, Any]:
     """Identify the adiabat and the yield curve of a dataset; write the results folder.
 
@@ -240,8 +261,16 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         forms); default :data:`soilpen.identify.yield_curve.IDENTIFICATION_CFL` (0.6,
         docs/identification.md). The short runs of the adiabat keep the scenario's 0.4.
     time_integration : str
-        The solver's cycle in every run, the adiabat's included: "midpoint" (default) or
-        "hancock", the one-step cycle (docs/solver.md, "The one-step cycle").
+        The solver's cycle in the quasistationary runs (the slope searches and the fitted
+        forms): "hancock", the one-step cycle (default,
+        :data:`soilpen.identify.yield_curve.IDENTIFICATION_TIME_INTEGRATION`; docs/solver.md,
+        "The one-step cycle"), or "midpoint", the scenarios' default; their plateau forces
+        agree to 0.5 %.
+    peak_time_integration : str
+        The cycle of the adiabat's short runs, "midpoint" (default) or "hancock". Their
+        first-contact peaks do depend on it: the one-step cycle's overshoot the plane shock's
+        force by about twice as much, at every m (docs/identification.md, "The first-contact
+        peak on a grid series"), and the refined A, b with them.
     mean_trials_per_step : int
         Slopes the mean series' search evaluates at once after each velocity's first trial
         (``SequentialIdentification.trials_per_step``): 1 (default), one at a time, as the
@@ -260,8 +289,10 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         Passed to :func:`soilpen.identify.yield_curve.reversed_settings` for every
         quasistationary run (``container_diameter_ratio``, ``final_depth_ratio``, ``friction``,
         ``grading``; ``grading`` also reaches the short runs of the adiabat).
-    peak_depth_ratio : float
-        Final H/d of the short runs that refine the adiabat.
+    peak_depth_ratio : float, optional
+        Final H/d of the short runs that refine the adiabat; default
+        :func:`peak_run_depth_ratio` (0.1 for m >= 10). A warning says when a peak came in
+        the second half of its run.
     figures : bool
         Write the two figures.
 
@@ -277,6 +308,11 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         raise ConfigError(f"cells_per_radius: must be an integer >= 2, got {cells_per_radius!r}")
     if not 0.0 < delta < 1.0:
         raise ConfigError(f"delta: must be in (0, 1), got {delta!r}")
+    for name, value in (("time_integration", time_integration),
+                        ("peak_time_integration", peak_time_integration)):
+        if value not in TIME_INTEGRATIONS:
+            raise ConfigError(f"{name}: must be one of {', '.join(TIME_INTEGRATIONS)}, "
+                              f"got {value!r}")
     csv_path = Path(csv_path)
     ds = load_dataset(csv_path)
     qs = ds.confidence_bounds("quasistationary", head=head)
@@ -289,11 +325,10 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     out = prepare_out_dir(out_dir)
     cache = Path(cache_dir) if cache_dir is not None else out / "cache"
     overrides = dict(settings_overrides or {})
-    if time_integration not in TIME_INTEGRATIONS:
-        raise ConfigError(f"time_integration: must be one of {', '.join(TIME_INTEGRATIONS)}, "
-                          f"got {time_integration!r}")
     if cfl is None:
         cfl = IDENTIFICATION_CFL
+    if peak_depth_ratio is None:
+        peak_depth_ratio = peak_run_depth_ratio(cells_per_radius)
     velocities = [float(v) for v in qs.velocity_m_s]
     base = [reversed_settings(v, cells_per_radius=cells_per_radius, diameter_m=d, head=head,
                               **{"cfl": float(cfl), "time_integration": time_integration,
@@ -317,17 +352,26 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                                        diameter_m=d, head=head, container_diameter_ratio=5.0,
                                        final_depth_ratio=peak_depth_ratio,
                                        grading=overrides.get("grading", 1.0),
-                                       time_integration=time_integration)
+                                       time_integration=peak_time_integration)
                      for v in peaks.velocity_m_s]
+            uniaxial = estimate_adiabat_uniaxial(
+                peaks.velocity_m_s, peaks.mean_N, material=material.with_yield(initial_yield),
+                area_m2=area, start=one_d)
             refined: AdiabatFit = refine_adiabat(
                 peaks.velocity_m_s, peaks.mean_N, material=material, base_settings=short,
-                run=runs, start=one_d, iterations=adiabat_iterations,
+                run=runs, start=uniaxial, iterations=adiabat_iterations,
                 yield_model=initial_yield)
+            if any(entry["late_peak"] for entry in refined.iterations):
+                warnings.append(f"adiabat: a simulated peak came in the second half of its "
+                                f"short run (final H/d {peak_depth_ratio:g}); a longer run "
+                                "(peak_depth_ratio) may find a higher one")
             material = with_adiabat(material, refined.intercept_m_s, refined.slope)
             adiabat = {"intercept_m_s": refined.intercept_m_s, "slope": refined.slope,
                        "method": refined.method,
                        "one_d_estimate": {"intercept_m_s": one_d.intercept_m_s,
                                           "slope": one_d.slope},
+                       "uniaxial_estimate": {"intercept_m_s": uniaxial.intercept_m_s,
+                                             "slope": uniaxial.slope},
                        "velocity_m_s": peaks.velocity_m_s.tolist(),
                        "peak_force_mean_N": peaks.mean_N.tolist(),
                        "peak_force_lower_N": peaks.lower_N.tolist(),
@@ -432,6 +476,7 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
               "sigma0_Pa": float(sigma0_Pa), "initial_slope": float(initial_slope),
               "identify_adiabat": identify_adiabat, "adiabat_iterations": adiabat_iterations,
               "corridor": corridor, "cfl": float(cfl), "time_integration": time_integration,
+              "peak_time_integration": peak_time_integration,
               "mean_trials_per_step": mean_trials_per_step, "max_evaluations": max_evaluations,
               "settings_overrides": overrides, "peak_depth_ratio": peak_depth_ratio}
     write_summary(out, summary, inputs)

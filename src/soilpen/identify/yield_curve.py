@@ -59,6 +59,7 @@ from soilpen.soil.model import (
 
 __all__ = [
     "IDENTIFICATION_CFL",
+    "IDENTIFICATION_TIME_INTEGRATION",
     "FollowUpRun",
     "RunBatch",
     "RunStream",
@@ -110,6 +111,14 @@ IDENTIFICATION_MIN_DT_RATIO = 0.01
 #: runs of the adiabat keep 0.4: a first-contact peak moves more with the step on coarse
 #: grids (8 % at m = 6, docs/solver.md).
 IDENTIFICATION_CFL = 0.6
+
+#: The solver's cycle of an identification's quasistationary runs: the one-step
+#: (MUSCL-Hancock) cycle, 0.62 times the midpoint cycle's cost a cycle on the m = 20 graded
+#: grid, with plateau forces within 0.5 % of the midpoint cycle's (flat head m = 6, 10, 20,
+#: hemisphere m = 10; docs/solver.md "The one-step cycle"). The adiabat's short runs keep the
+#: midpoint cycle: their first-contact peaks depend on the cycle (docs/identification.md,
+#: "The first-contact peak on a grid series").
+IDENTIFICATION_TIME_INTEGRATION = "hancock"
 
 
 def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m: float = 0.02,
@@ -302,7 +311,8 @@ class SlopeSearch:
     coordinates. Ends converged when the tolerance is met; not converged when the bracket
     shrinks below ``slope_tolerance`` relative (the force does not vary enough on the grid),
     when ``alpha`` reaches 0 with the force still too high or ``alpha_max`` with it still too
-    low, or after ``max_evaluations``. Where the secant is unusable (the force flat or not
+    low, when (no bracket yet) a lower slope gave a force higher by more than ``delta``, or
+    after ``max_evaluations``. Where the secant is unusable (the force flat or not
     monotone between the last two trials) the step is geometric, ``min_step``, and
     ``max_step`` once two steps in a row have brought the force no closer to the target by
     ``delta``; downwards, two such steps send the next trial straight to alpha = 0, which
@@ -572,6 +582,19 @@ class SlopeSearch:
                            f"{max(a, b):.4g} (d ln F / d ln alpha = {steepness:.3g} > "
                            f"{self.max_log_sensitivity:g})")
 
+    def _rises_as_slope_falls(self) -> bool:
+        """Every trial above the target (no bracket), and the last step lowered the slope
+        while the force rose by more than ``delta``: the force is not increasing in the slope
+        here, and the smaller slopes left are no way to the target. In the identifications
+        on record (``benchmarks/slope_search_record.py``: 120 node searches) 40 searches came
+        to this, and none of them reached the target afterwards: each spent 2 runs more on
+        average, most of them the probe at alpha = 0 (docs/identification.md, "The slope
+        search")."""
+        if self._lo is not None or len(self.points) < 2:
+            return False
+        (a0, f0), (a1, f1) = self.points[-2], self.points[-1]
+        return a1 < a0 and f1 > f0 * (1.0 + self.delta)
+
     def feed(self, alpha: float, force_N: float) -> None:
         if self.finished:
             raise SimulationError("slope search fed after it finished")
@@ -601,6 +624,9 @@ class SlopeSearch:
                 self._check_jump()
         elif g > 0.0 and alpha <= 0.0:
             self.status = "force too high even with zero slope"
+        elif g > 0.0 and self._rises_as_slope_falls():
+            self.status = ("force rises as the slope falls, above the target (by more than "
+                           "delta)")
         elif g < 0.0 and alpha >= self.alpha_max:
             self.status = f"force too low even with slope alpha_max = {self.alpha_max:g}"
         if not self.finished and len(self.points) + len(self.broken) >= self.max_evaluations:
