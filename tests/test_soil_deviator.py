@@ -130,3 +130,18 @@ def test_uniaxial_compression_reaches_the_surface_and_stays():
     total = abs(rate) * dt * 199
     eps_yield = sy / (2 * G)  # (4/3) G eps = (2/3) sigma_y
     assert work == pytest.approx(2 / 3 * sy * (total - eps_yield), rel=1e-6)
+
+
+def test_rotation_cos_sin_is_libm_to_round_off():
+    """The step's rotation: Taylor polynomials below |theta| = 0.01, libm above; one ulp
+    (2.2e-16) from math.cos / math.sin over the whole range, the switch included."""
+    import math
+
+    rng = np.random.default_rng(7)
+    angles = np.concatenate([rng.normal(0.0, 1.0, 2000) * s
+                             for s in (1e-9, 1e-5, 1e-3, 4e-3, 9.9e-3)]
+                            + [np.array([0.0, 0.00999999, -0.00999999, 0.01, 0.3, -2.0])])
+    for t in angles:
+        c, s = kernels.rotation_cos_sin(float(t))
+        assert abs(c - math.cos(t)) <= 2.3e-16
+        assert abs(s - math.sin(t)) <= 2.3e-16 * abs(math.sin(t))

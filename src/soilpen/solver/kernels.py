@@ -46,6 +46,7 @@ from numba import prange
 from soilpen.soil.kernels import (
     deviator_update_rotated,
     eos_state,
+    rotation_cos_sin,
     shear_modulus,
     update_max_density,
     yield_stress,
@@ -864,9 +865,7 @@ def _state_run(ju, nu, hydrodynamic, dt, mat, rho_star, new_volume, spin_rz, o_r
         o_c_long[c] = cb2  # c_long^2 minus the shear part, for now
         if not hydrodynamic:
             o_shear_strength[c] = yield_stress(pn, mat)  # sigma_y, for now
-            theta = spin_rz[c] * dt
-            rot_cos[c] = np.cos(theta)
-            rot_sin[c] = np.sin(theta)
+            rot_cos[c], rot_sin[c] = rotation_cos_sin(spin_rz[c] * dt)
 
 
 @numba.njit(**_ROW_JIT)
