@@ -1,7 +1,7 @@
 """Courant number of the identification's runs: what a larger one changes, and what it saves.
 
 Run: python benchmarks/cfl_identification.py [--summary PATH] [--cfl 0.4,0.5,0.6]
-[--schemes midpoint:0.6,hancock:0.5] [--workers 2] [--out NAME.json]
+[--schemes midpoint:0.6,hancock:0.6] [--workers 2] [--out NAME.json]
 
 An identification's time is the time of its reversed runs, and a run's cycles go as 1 / cfl.
 docs/solver.md ("Time step, failure and retry") measured at m = 6-10 that cfl 0.5 and 0.6
@@ -17,7 +17,7 @@ its mean series, makes again
   chooses the window that the later trials share),
 
 at each Courant number given (``--cfl``, the midpoint cycle) or each cycle and Courant number
-given (``--schemes``, e.g. ``midpoint:0.6,hancock:0.5``: the one-step cycle of docs/solver.md
+given (``--schemes``, e.g. ``midpoint:0.6,hancock:0.6``: the one-step cycle of docs/solver.md
 against the midpoint one), with the identification's soil (the refined adiabat) and run
 settings. It records the forces, the node pressure, the plateau window the rule found, the
 cycles and the wall time (one numba thread per process, ``--workers`` processes). Writes

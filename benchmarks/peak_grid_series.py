@@ -5,7 +5,7 @@ Run: python benchmarks/peak_grid_series.py [--m 10,20,40,80,160] [--velocities 4
 
 The short runs of the adiabat's refinement (docs/identification.md): the dry_sand preset, a
 flat head of 20 mm in a 5 d container, graded 1.05, cfl 0.4, to H/d = max(0.015, 0.6 / m) (the
-peak comes within 0.4 / m). Reported per run: the peak force, the H/d where it came, the
+peak comes within 0.5 / m). Reported per run: the peak force, the H/d where it came, the
 cycles and wall time, and two references that no grid enters: the paper's 1D formula
 rho0 (A + b V) V S and the plane elastic-plastic shock's force sigma_zz S (the deviator of the
 yield curve included; soilpen.soil.exact.uniaxial_shock), which is the force on the face at

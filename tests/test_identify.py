@@ -805,6 +805,14 @@ def test_identify_dataset_writes_results_and_cache_skips_finished_runs(tmp_path)
     # the CSV keeps 6 significant digits of each force: A, b are exact to about 1e-5
     assert summary["adiabat"]["intercept_m_s"] == pytest.approx(455.0, rel=2e-5)
     assert summary["adiabat"]["slope"] == pytest.approx(2.3, rel=2e-5)
+    # the refinement's start, reported: the uniaxial estimate of the peaks with the runs' yield
+    adiabat = summary["adiabat"]
+    start = estimate_adiabat_uniaxial(
+        adiabat["velocity_m_s"], adiabat["peak_force_mean_N"], area_m2=AREA,
+        material=get_preset("dry_sand").with_yield(LinearYield(sigma0_Pa=0.01e6, mu=1.0)))
+    assert adiabat["uniaxial_estimate"]["intercept_m_s"] == pytest.approx(start.intercept_m_s,
+                                                                          rel=1e-6)
+    assert abs(start.intercept_m_s / 455.0 - 1.0) > 0.1  # PEAK_FACTOR: the refinement mattered
     nodes = summary["nodes"]["mean"]
     for node in nodes:
         p = node["pressure_Pa"]

@@ -125,7 +125,7 @@ def estimate_adiabat_1d(velocities_m_s, peak_forces_N, *, density_kg_m3: float,
 
 
 def uniaxial_peak_force_N(material: GrigoryanSoil, intercept_m_s: float, slope: float,
-                          velocities_m_s, area_m2: float) -> np.ndarray:
+                          velocities_m_s, area_m2) -> np.ndarray:
     """Force ``sigma_zz S`` of the plane shock a flat face drives at first contact [N].
 
     The normal stress behind a single plane shock from rest into ``material`` with the adiabat
@@ -150,7 +150,7 @@ def uniaxial_peak_force_N(material: GrigoryanSoil, intercept_m_s: float, slope: 
 
 
 def estimate_adiabat_uniaxial(velocities_m_s, peak_forces_N, *, material: GrigoryanSoil,
-                              area_m2: float, factors=None,
+                              area_m2, factors=None,
                               start: AdiabatFit | None = None) -> AdiabatFit:
     """A, b whose plane elastic-plastic shock gives the peak forces (the uniaxial estimate).
 
@@ -199,7 +199,7 @@ def estimate_adiabat_uniaxial(velocities_m_s, peak_forces_N, *, material: Grigor
     sol = least_squares(residual, x0, method="trf", x_scale=1.0, xtol=1e-10, ftol=1e-12,
                         gtol=1e-12, max_nfev=200)
     a, b = float(math.exp(sol.x[0])), float(math.exp(sol.x[1]))
-    if not np.all(np.abs(residual(sol.x)) < 10.0):
+    if not np.all(np.abs(sol.fun) < 10.0):
         raise SimulationError(f"adiabat: no admissible A, b fits the peak forces {f.tolist()} N")
     return AdiabatFit(a, b, "uniaxial_estimate")
 

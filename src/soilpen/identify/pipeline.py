@@ -35,13 +35,7 @@ from typing import Any
 import numpy as np
 
 from soilpen.errors import ConfigError, DataError
-from soilpen.identify.adiabat import (
-    AdiabatFit,
-    estimate_adiabat_1d,
-    estimate_adiabat_uniaxial,
-    refine_adiabat,
-    with_adiabat,
-)
+from soilpen.identify.adiabat import AdiabatFit, estimate_adiabat_1d, refine_adiabat, with_adiabat
 from soilpen.identify.runner import shared_scheduler
 from soilpen.identify.yield_curve import (
     IDENTIFICATION_CFL,
@@ -354,13 +348,12 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                                        grading=overrides.get("grading", 1.0),
                                        time_integration=peak_time_integration)
                      for v in peaks.velocity_m_s]
-            uniaxial = estimate_adiabat_uniaxial(
-                peaks.velocity_m_s, peaks.mean_N, material=material.with_yield(initial_yield),
-                area_m2=area, start=one_d)
+            # started from the uniaxial estimate (refine_adiabat's default), whose A, b are
+            # those of its first batch
             refined: AdiabatFit = refine_adiabat(
                 peaks.velocity_m_s, peaks.mean_N, material=material, base_settings=short,
-                run=runs, start=uniaxial, iterations=adiabat_iterations,
-                yield_model=initial_yield)
+                run=runs, iterations=adiabat_iterations, yield_model=initial_yield)
+            uniaxial = refined.iterations[0]
             if any(entry["late_peak"] for entry in refined.iterations):
                 warnings.append(f"adiabat: a simulated peak came in the second half of its "
                                 f"short run (final H/d {peak_depth_ratio:g}); a longer run "
@@ -370,8 +363,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                        "method": refined.method,
                        "one_d_estimate": {"intercept_m_s": one_d.intercept_m_s,
                                           "slope": one_d.slope},
-                       "uniaxial_estimate": {"intercept_m_s": uniaxial.intercept_m_s,
-                                             "slope": uniaxial.slope},
+                       "uniaxial_estimate": {"intercept_m_s": uniaxial["intercept_m_s"],
+                                             "slope": uniaxial["slope"]},
                        "velocity_m_s": peaks.velocity_m_s.tolist(),
                        "peak_force_mean_N": peaks.mean_N.tolist(),
                        "peak_force_lower_N": peaks.lower_N.tolist(),

@@ -586,10 +586,10 @@ class SlopeSearch:
         """Every trial above the target (no bracket), and the last step lowered the slope
         while the force rose by more than ``delta``: the force is not increasing in the slope
         here, and the smaller slopes left are no way to the target. In the identifications
-        on record (``benchmarks/slope_search_record.py``: 120 node searches) 40 searches came
-        to this, and none of them reached the target afterwards: each spent 2 runs more on
-        average, most of them the probe at alpha = 0 (docs/identification.md, "The slope
-        search")."""
+        on record (``benchmarks/slope_search_record.py``: 120 node searches) this would have
+        ended 39 searches early, and none of them reached the target afterwards: each spent 2
+        runs more on average, most of them the probe at alpha = 0 (docs/identification.md,
+        "The slope search")."""
         if self._lo is not None or len(self.points) < 2:
             return False
         (a0, f0), (a1, f1) = self.points[-2], self.points[-1]

@@ -50,12 +50,13 @@ from soilpen.solver.kernels import (
     _U1,
     _U2,
     _cell_slopes,
-    _corner_c_dot,
     _corner_terms,
     _gather_row,
+    _hoop_strain_rate,
     _quad_area_volume,
     _serial_twin,
     _vector_runs,
+    _velocity_gradient,
 )
 
 _SQRT3 = np.sqrt(3.0)
@@ -208,19 +209,11 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         # the cell's own u_r / r made the cells next to the axis unstable from cfl 0.6)
         a_n = area[c]
         v_n = volume[c]
-        if axisymmetric:
-            hh = 0.5 / a_n
-            div_planar = (hh * (v0r * (z1 - z3) + v1r * (z2 - z0) + v2r * (z3 - z1)
-                                + v3r * (z0 - z2))
-                          - hh * (v0z * (r1 - r3) + v1z * (r2 - r0) + v2z * (r3 - r1)
-                                  + v3z * (r0 - r2)))
-            dvol = (_corner_c_dot(r0, z0, r1, z1, r3, z3, v0r, v0z)
-                    + _corner_c_dot(r1, z1, r2, z2, r0, z0, v1r, v1z)
-                    + _corner_c_dot(r2, z2, r3, z3, r1, z1, v2r, v2z)
-                    + _corner_c_dot(r3, z3, r0, z0, r2, z2, v3r, v3z))
-            hoop_rate = dvol / v_n - div_planar
-        else:
-            hoop_rate = 0.0
+        g_rr, _, _, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r,
+                                              v3r, v0z, v1z, v2z, v3z, a_n)
+        hoop_rate = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
+                                       v0z, v1z, v2z, v3z, v_n, g_rr, g_zz)
+                     if axisymmetric else 0.0)
         ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
             half_dt, axisymmetric, soil, cinf2, hydrodynamic,
             (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, a_n / v_n, hoop_rate),

@@ -974,11 +974,8 @@ def _kinematics_run(ju, nu, i_start, i_end, axisymmetric, dt, node_r, node_z, ar
         # their lengths): the mean velocity gradient over the quadrilateral is
         # (1/A) sum_p U_p (x) c_p, with c_p = ((z_next - z_prev), -(r_next - r_prev)) / 2
         a = area[c]
-        h = 0.5 / a
-        g_rr = h * (v0r * (z1 - z3) + v1r * (z2 - z0) + v2r * (z3 - z1) + v3r * (z0 - z2))
-        g_rz = -h * (v0r * (r1 - r3) + v1r * (r2 - r0) + v2r * (r3 - r1) + v3r * (r0 - r2))
-        g_zr = h * (v0z * (z1 - z3) + v1z * (z2 - z0) + v2z * (z3 - z1) + v3z * (z0 - z2))
-        g_zz = -h * (v0z * (r1 - r3) + v1z * (r2 - r0) + v2z * (r3 - r1) + v3z * (r0 - r2))
+        g_rr, g_rz, g_zr, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r,
+                                                    v2r, v3r, v0z, v1z, v2z, v3z, a)
         # hoop stress of the flux state: sigma_tt = s_tt - p, s_tt = -(s_rr + s_zz)
         sig_tt = -(f_s_rr[c] + f_s_zz[c]) - f_p[c]
         hoop_r = -sig_tt * a if axisymmetric else 0.0
@@ -998,15 +995,37 @@ def _kinematics_run(ju, nu, i_start, i_end, axisymmetric, dt, node_r, node_z, ar
         rate_zz[c] = g_zz
         rate_rz[c] = 0.5 * (g_rz + g_zr)
         spin_rz[c] = 0.5 * (g_rz - g_zr)
-        if axisymmetric:
-            # dV/dt = sum_p C_pc . U_p with the r-weighted corner vectors
-            dvol = (_corner_c_dot(r0, z0, r1, z1, r3, z3, v0r, v0z)
-                    + _corner_c_dot(r1, z1, r2, z2, r0, z0, v1r, v1z)
-                    + _corner_c_dot(r2, z2, r3, z3, r1, z1, v2r, v2z)
-                    + _corner_c_dot(r3, z3, r0, z0, r2, z2, v3r, v3z))
-            rate_tt[c] = dvol / volume[c] - g_rr - g_zz
-        else:
-            rate_tt[c] = 0.0
+        rate_tt[c] = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
+                                        v0z, v1z, v2z, v3z, volume[c], g_rr, g_zz)
+                      if axisymmetric else 0.0)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r, v0z, v1z, v2z, v3z,
+                       area):
+    """(du_r/dr, du_r/dz, du_z/dr, du_z/dz) [1/s], the mean planar velocity gradient over a
+    quadrilateral of ``area`` from its node velocities: (1/A) sum_p U_p (x) c_p, with the
+    planar corner vectors c_p = ((z_next - z_prev), -(r_next - r_prev)) / 2."""
+    h = 0.5 / area
+    g_rr = h * (v0r * (z1 - z3) + v1r * (z2 - z0) + v2r * (z3 - z1) + v3r * (z0 - z2))
+    g_rz = -h * (v0r * (r1 - r3) + v1r * (r2 - r0) + v2r * (r3 - r1) + v3r * (r0 - r2))
+    g_zr = h * (v0z * (z1 - z3) + v1z * (z2 - z0) + v2z * (z3 - z1) + v3z * (z0 - z2))
+    g_zz = -h * (v0z * (r1 - r3) + v1z * (r2 - r0) + v2z * (r3 - r1) + v3z * (r0 - r2))
+    return g_rr, g_rz, g_zr, g_zz
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r, v0z, v1z, v2z, v3z,
+                      volume, g_rr, g_zz):
+    """Hoop strain rate d_tt [1/s] of an axisymmetric cell from its node velocities: the
+    volume rate dV/dt = sum_p C_pc . U_p (r-weighted corner vectors) over V, less the planar
+    divergence g_rr + g_zz (:func:`_velocity_gradient`), so that the trace of the strain rate
+    is the volume rate. The cell update and the one-step cycle's half step take it."""
+    dvol = (_corner_c_dot(r0, z0, r1, z1, r3, z3, v0r, v0z)
+            + _corner_c_dot(r1, z1, r2, z2, r0, z0, v1r, v1z)
+            + _corner_c_dot(r2, z2, r3, z3, r1, z1, v2r, v2z)
+            + _corner_c_dot(r3, z3, r0, z0, r2, z2, v3r, v3z))
+    return dvol / volume - g_rr - g_zz
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
