@@ -967,6 +967,39 @@ def test_synthetic_generator_runs_on_a_graded_grid(tmp_path):
     assert load_dataset(out).metadata.synthetic is True
 
 
+@pytest.mark.slow
+def test_synthetic_generator_reads_each_force_as_the_identification(tmp_path):
+    """``--cfl``, ``--time-integration`` and ``--peaks short`` make the data as ``soilpen
+    identify`` reads them: the quasistationary force from a run with those numerics, the peak
+    from the short run of the adiabat (pipeline.peak_run_settings: 5 d container, H/d max(0.1,
+    1/m), midpoint cycle), both stated in the metadata; without scatter the shots are those
+    runs' numbers."""
+    from soilpen.identify.pipeline import peak_run_depth_ratio, peak_run_settings
+    from soilpen.identify.synthetic import main
+
+    out = tmp_path / "d.csv"
+    assert main(["--out", str(out), "--cells-per-radius", "4", "--velocities", "300",
+                 "--shots", "1", "--scatter", "0", "--cfl", "0.6", "--time-integration",
+                 "hancock", "--peaks", "short", "--scheduler", "synchronous"]) == 0
+    meta = tomllib.loads(out.with_suffix(".meta.toml").read_text(encoding="utf-8"))
+    model = meta["generating_model"]
+    assert model["command"].endswith("--cfl 0.6 --time-integration hancock --peaks short "
+                                     "--peak-time-integration midpoint")
+    run = model["run_300_m_s"]
+    assert run["cfl"] == 0.6 and run["time_integration"] == "hancock"
+    peak_run = run["peak_run"]
+    expected = peak_run_settings(300.0, cells_per_radius=4)
+    assert {k: peak_run[k] for k in expected} == expected
+    assert "time_integration" not in peak_run  # the midpoint cycle, the scenario's default
+    assert peak_run["final_depth_ratio"] == peak_run_depth_ratio(4) == 0.25
+    # the peak is the short run's, not the record's of the one-step run
+    assert run["peak_force_N"] != peak_run["record_peak_force_N"]
+    shot = load_dataset(out).shots[0]
+    assert shot.peak_force_N == pytest.approx(run["peak_force_N"], rel=1e-5)
+    assert shot.quasistationary_force_N == pytest.approx(run["quasistationary_force_N"],
+                                                         rel=1e-5)
+
+
 def test_bundled_demo_dataset_is_marked_synthetic():
     from importlib.resources import files
 

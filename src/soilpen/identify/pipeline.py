@@ -59,7 +59,8 @@ from soilpen.soil.model import GrigoryanSoil, LinearYield
 from soilpen.soil.presets import get_preset
 from soilpen.solver.stepper import TIME_INTEGRATIONS
 
-__all__ = ["PEAK_DEPTH_RATIO", "YIELD_CURVE_FILE", "identify_dataset", "peak_run_depth_ratio",
+__all__ = ["PEAK_CONTAINER_DIAMETER_RATIO", "PEAK_DEPTH_RATIO", "YIELD_CURVE_FILE",
+           "identify_dataset", "peak_run_depth_ratio", "peak_run_settings",
            "plot_identification"]
 
 YIELD_CURVE_FILE = "yield_curve.csv"
@@ -80,6 +81,29 @@ def peak_run_depth_ratio(cells_per_radius: int) -> float:
     series"), so the peak falls in the first half of the run, and the runs cost in
     proportion to their depth (they had 0.3 before 2026-12-18)."""
     return max(PEAK_DEPTH_RATIO, 1.0 / float(cells_per_radius))
+
+
+#: Container of the adiabat's short runs, in head diameters: the first-contact peak comes
+#: long before any wave reflected by the wall returns (docs/identification.md).
+PEAK_CONTAINER_DIAMETER_RATIO = 5.0
+
+
+def peak_run_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m: float = 0.02,
+                      head: str = "flat", grading: float = 1.0,
+                      final_depth_ratio: float | None = None,
+                      time_integration: str = "midpoint") -> dict[str, Any]:
+    """Settings of one short run that reads the first-contact peak force: the adiabat's runs
+    of :func:`identify_dataset`, and the peaks of the synthetic data
+    (:func:`soilpen.identify.synthetic.simulate_truth`) made as the identification reads
+    them. A container of :data:`PEAK_CONTAINER_DIAMETER_RATIO` d, the final H/d
+    :func:`peak_run_depth_ratio` of the grid unless given, the scenario's Courant number."""
+    depth = (peak_run_depth_ratio(cells_per_radius) if final_depth_ratio is None
+             else float(final_depth_ratio))
+    return reversed_settings(float(velocity_m_s), cells_per_radius=cells_per_radius,
+                             diameter_m=diameter_m, head=head,
+                             container_diameter_ratio=PEAK_CONTAINER_DIAMETER_RATIO,
+                             final_depth_ratio=depth, grading=grading,
+                             time_integration=time_integration)
 
 
 class _Runs:
@@ -342,8 +366,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
         if identify_adiabat and peaks is not None and peaks.velocity_m_s.size >= 2:
             one_d = estimate_adiabat_1d(peaks.velocity_m_s, peaks.mean_N,
                                         density_kg_m3=material.density_kg_m3, area_m2=area)
-            short = [reversed_settings(float(v), cells_per_radius=cells_per_radius,
-                                       diameter_m=d, head=head, container_diameter_ratio=5.0,
+            short = [peak_run_settings(float(v), cells_per_radius=cells_per_radius,
+                                       diameter_m=d, head=head,
                                        final_depth_ratio=peak_depth_ratio,
                                        grading=overrides.get("grading", 1.0),
                                        time_integration=peak_time_integration)

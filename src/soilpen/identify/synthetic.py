@@ -8,7 +8,14 @@ quasistationary force, from a seeded generator. The metadata says ``synthetic = 
 records the generating model, the grid (cells_per_radius), the settings of every run, the
 scatter and the seed.
 
-Rerun the bundled demonstration dataset with::
+By default each force is read from one run of the scenario's default numerics (midpoint
+cycle, its Courant number), the peak from the same record. ``--cfl``, ``--time-integration``
+and ``--peaks short`` make the data the way ``soilpen identify`` reads them instead: the
+quasistationary force from a run with the identification's Courant number and cycle
+(``IDENTIFICATION_CFL``, ``IDENTIFICATION_TIME_INTEGRATION``), the peak from the short run of
+the identification's adiabat (``pipeline.peak_run_settings``, midpoint cycle): a twin
+experiment with scatter for an identification on that grid (docs/identification.md, "Data
+made on the identification's own grid"). Rerun the bundled demonstration dataset with::
 
     python -m soilpen.identify.synthetic --out src/soilpen/data/demo_reversed_flat.csv \\
         --cells-per-radius 10
@@ -27,10 +34,17 @@ from typing import Any
 import numpy as np
 
 from soilpen.errors import ConfigError, SimulationError
-from soilpen.identify.yield_curve import reversed_settings, reversed_spec, reversed_worker
+from soilpen.identify.yield_curve import (
+    IDENTIFICATION_CFL,
+    IDENTIFICATION_TIME_INTEGRATION,
+    reversed_settings,
+    reversed_spec,
+    reversed_worker,
+)
 from soilpen.io.results import atomic_write_text
 from soilpen.soil.model import GrigoryanSoil
 from soilpen.soil.presets import get_preset
+from soilpen.solver.stepper import TIME_INTEGRATIONS
 
 __all__ = ["DEMO_VELOCITIES_M_S", "make_synthetic_dataset", "simulate_truth", "write_dataset"]
 
@@ -41,27 +55,48 @@ DEMO_VELOCITIES_M_S = (48.0, 100.0, 180.0, 275.0, 335.0)
 def simulate_truth(velocities_m_s: Sequence[float], *, cells_per_radius: int,
                    material: GrigoryanSoil | None = None, diameter_m: float = 0.02,
                    settings_overrides: Mapping[str, Any] | None = None,
+                   peak_run_overrides: Mapping[str, Any] | None = None,
                    cache_dir: str | Path, scheduler_address: str | None = None,
                    progress: Callable | None = None,
                    worker: Callable = reversed_worker) -> list[dict[str, Any]]:
     """Noise-free simulated results at each velocity (one run each, through run_many).
 
+    Parameters
+    ----------
+    settings_overrides : mapping, optional
+        Keywords of :func:`soilpen.identify.yield_curve.reversed_settings` for every run
+        (``grading``, ``cfl``, ``time_integration``, ...).
+    peak_run_overrides : mapping, optional
+        When given, the peak force of each velocity comes from a short run of its own,
+        :func:`soilpen.identify.pipeline.peak_run_settings` with these keywords (``grading``,
+        ``time_integration``, ``final_depth_ratio``): the run the identification's adiabat
+        reads a peak from. None: the peak of the quasistationary run's record.
+
     Returns
     -------
     list of dict
         Per velocity: ``velocity_m_s``, ``settings`` (the run's ReversedSettings keywords
-        without the material) and the run's results.
+        without the material) and the run's results; with peak runs also ``peak_settings``
+        and ``peak_results``.
     """
+    from soilpen.identify.pipeline import peak_run_settings
     from soilpen.identify.runner import run_many
 
     mat = material if material is not None else get_preset("dry_sand")
     base = [reversed_settings(v, cells_per_radius=cells_per_radius, diameter_m=diameter_m,
                               **dict(settings_overrides or {})) for v in velocities_m_s]
-    specs = [reversed_spec(b, mat) for b in base]
+    short = ([] if peak_run_overrides is None else
+             [peak_run_settings(v, cells_per_radius=cells_per_radius, diameter_m=diameter_m,
+                                **dict(peak_run_overrides)) for v in velocities_m_s])
+    specs = [reversed_spec(b, mat) for b in [*base, *short]]
     results = run_many(specs, worker, cache_dir=cache_dir, scheduler_address=scheduler_address,
                        progress=progress, label="synthetic data")
-    return [{"velocity_m_s": b["velocity_m_s"], "settings": b, "results": r}
-            for b, r in zip(base, results, strict=True)]
+    truth = [{"velocity_m_s": b["velocity_m_s"], "settings": b, "results": r}
+             for b, r in zip(base, results, strict=False)]
+    if short:
+        for item, b, r in zip(truth, short, results[len(base):], strict=True):
+            item["peak_settings"], item["peak_results"] = b, r
+    return truth
 
 
 def make_synthetic_dataset(truth: Sequence[Mapping[str, Any]], *, shots: int = 5,
@@ -95,7 +130,8 @@ def make_synthetic_dataset(truth: Sequence[Mapping[str, Any]], *, shots: int = 5
     for item in truth:
         r = item["results"]
         v = float(item["velocity_m_s"])
-        peak, qs = r.get("peak_force_N"), r.get("quasistationary_force_N")
+        peak = item.get("peak_results", r).get("peak_force_N")
+        qs = r.get("quasistationary_force_N")
         if peak is None or qs is None:
             raise SimulationError(f"the run at {v:g} m/s gave no peak or quasistationary force")
         for k in range(shots):
@@ -178,13 +214,18 @@ def write_dataset(csv_path: str | Path, rows: Sequence[Mapping[str, Any]], *,
     for item in truth:
         key = f"run_{item['velocity_m_s']:g}_m_s"
         r = item["results"]
+        peak_run = item.get("peak_results")
         model[key] = {
             **{k: v for k, v in item["settings"].items()},
-            "peak_force_N": r.get("peak_force_N"),
+            "peak_force_N": (r if peak_run is None else peak_run).get("peak_force_N"),
             "quasistationary_force_N": r.get("quasistationary_force_N"),
             "mean_face_pressure_Pa": r.get("mean_face_pressure_Pa"),
             "plateau_found": bool(r.get("plateau_found")),
         }
+        if peak_run is not None:
+            # the run the peak was read from: a short one, as the identification's adiabat
+            model[key]["peak_run"] = {**item["peak_settings"],
+                                      "record_peak_force_N": r.get("peak_force_N")}
     _toml_tables("generating_model", model, lines)
     meta = path.with_name(path.stem + ".meta.toml")
     atomic_write_text(path, buf.getvalue())
@@ -209,23 +250,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--grading", type=float, default=1.0,
                         help="growth ratio of the cells away from the head, 1 to 1.2 (default "
                              "1: square cells everywhere); identify the data with the same")
+    parser.add_argument("--cfl", type=float, default=None,
+                        help="Courant number of the runs (default: the scenario's; the "
+                             f"identification's quasistationary runs take {IDENTIFICATION_CFL:g})")
+    parser.add_argument("--time-integration", default="midpoint", choices=TIME_INTEGRATIONS,
+                        help="cycle of the runs (default midpoint; the identification's "
+                             f"quasistationary runs take {IDENTIFICATION_TIME_INTEGRATION})")
+    parser.add_argument("--peaks", default="record", choices=("record", "short"),
+                        help="where each peak force is read: 'record', the quasistationary "
+                             "run's own record (default), or 'short', a short run of the "
+                             "identification's adiabat (pipeline.peak_run_settings)")
+    parser.add_argument("--peak-time-integration", default="midpoint", choices=TIME_INTEGRATIONS,
+                        help="cycle of the short peak runs (with --peaks short; default "
+                             "midpoint, as the identification's adiabat)")
     args = parser.parse_args(argv)
     velocities = [float(x) for x in args.velocities.split(",") if x.strip()]
     cache = args.cache or args.out.parent / ".synthetic_cache"
     material = get_preset("dry_sand")
     from soilpen.identify.runner import rich_run_progress
 
+    # only the options that differ from the defaults enter the settings (and the digests of
+    # the runs) and the command recorded in the metadata, so that an older command still
+    # makes the same data
+    overrides: dict[str, Any] = {}
+    flags = ""
+    if args.grading != 1.0:
+        overrides["grading"] = args.grading
+        flags += f" --grading {args.grading:g}"
+    if args.cfl is not None:
+        overrides["cfl"] = args.cfl
+        flags += f" --cfl {args.cfl:g}"
+    if args.time_integration != "midpoint":
+        overrides["time_integration"] = args.time_integration
+        flags += f" --time-integration {args.time_integration}"
+    peak_overrides = None
+    if args.peaks == "short":
+        peak_overrides = {"grading": args.grading,
+                          "time_integration": args.peak_time_integration}
+        flags += f" --peaks short --peak-time-integration {args.peak_time_integration}"
     with rich_run_progress("synthetic data") as progress:
         truth = simulate_truth(velocities, cells_per_radius=args.cells_per_radius,
                                material=material, cache_dir=cache,
-                               settings_overrides=({"grading": args.grading}
-                                                   if args.grading != 1.0 else None),
+                               settings_overrides=overrides or None,
+                               peak_run_overrides=peak_overrides,
                                scheduler_address=args.scheduler, progress=progress)
     rows = make_synthetic_dataset(truth, shots=args.shots, scatter=args.scatter, seed=args.seed)
     command = (f"python -m soilpen.identify.synthetic --out {args.out.name} --cells-per-radius "
                f"{args.cells_per_radius} --velocities {args.velocities} --shots {args.shots} "
-               f"--scatter {args.scatter:g} --seed {args.seed}"
-               + (f" --grading {args.grading:g}" if args.grading != 1.0 else ""))
+               f"--scatter {args.scatter:g} --seed {args.seed}" + flags)
     write_dataset(args.out, rows, truth=truth, material=material,
                   cells_per_radius=args.cells_per_radius, scatter=args.scatter, seed=args.seed,
                   command=command)
