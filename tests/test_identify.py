@@ -552,6 +552,68 @@ def test_sequential_goes_on_past_a_trial_that_broke_the_grid(tmp_path):
     assert all(a <= 1.8 for a, _ in first.trials)
 
 
+def test_a_node_takes_the_best_trial_whose_face_pressure_is_above_the_last_node(tmp_path):
+    """The node pressures of the broken line must increase. When the trial that meets the
+    target has a mean face pressure not above the previous node's (the face pressure of the
+    real runs scatters with the slope), the node is the best trial above it, marked not
+    converged and saying why."""
+    delta = 1e-3
+    velocities = (100.0, 275.0)
+    base = [reversed_settings(v, cells_per_radius=4) for v in velocities]
+    targets = [true_force(v) for v in velocities]
+    p100 = face_pressure(1720.0, 100.0)
+
+    def worker(spec, run_dir):
+        res = fake_worker(spec, run_dir)
+        s = spec["settings"]
+        slope = s["material"]["yield_curve"].get("final_slope", 1.0)
+        if s["velocity_m_s"] == 275.0 and slope < 0.95:  # the root is near 0.8: below p100
+            key = ("window_face_pressure_Pa" if res["window_face_pressure_Pa"] is not None
+                   else "mean_face_pressure_Pa")
+            res[key] = 0.9 * p100
+        return res
+
+    ident = SequentialIdentification(velocities, targets, base, get_preset("dry_sand"),
+                                     sigma0_Pa=0.01e6, initial_slope=1.0, delta=delta)
+    out = identify_yield_curves({"mean": ident}, sync_stream(tmp_path / "cache", worker))
+    node = out["mean"].nodes[1]
+    assert out["mean"].stopped is None
+    assert node.pressure_Pa > out["mean"].nodes[0].pressure_Pa
+    assert node.slope >= 0.95 and not node.converged
+    assert "the best of those above kept" in node.status
+    assert any(a < 0.95 and abs(f / targets[1] - 1) < abs(node.relative_error)
+               for a, f in node.trials)  # a better trial existed, below the previous node
+
+
+def test_a_series_with_no_trial_above_the_last_node_stops_there(tmp_path):
+    """No trial at a velocity gives a mean face pressure above the previous node's: the
+    series ends at the node before (instead of the whole identification failing), the
+    corridor goes on alone past the mean's end and stops too, a warning and the summary say
+    so, the fitted forms still run at every velocity, and every file is written."""
+    data = make_dataset(tmp_path)
+    p180 = face_pressure(1720.0, 180.0)
+
+    def worker(spec, run_dir):
+        res = fake_worker(spec, run_dir)
+        if spec["settings"]["velocity_m_s"] == 335.0:
+            res["mean_face_pressure_Pa"] = 0.8 * p180
+            if res["window_face_pressure_Pa"] is not None:
+                res["window_face_pressure_Pa"] = 0.8 * p180
+        return res
+
+    summary = identify_dataset(data, tmp_path / "out", cells_per_radius=4, delta=1e-2,
+                               scheduler_address="synchronous", worker=worker)
+    for name in ("mean", "lower", "upper"):
+        assert [n["velocity_m_s"] for n in summary["nodes"][name]] == [60.0, 180.0]
+        assert "335 m/s" in summary["series_stopped"][name]
+        assert any(w.startswith(f"{name} series stopped") for w in summary["warnings"])
+    forms = summary["fitted_forms"]
+    assert all(len(forms[k]["quasistationary_force_N"]) == 3 for k in forms)
+    rows = (tmp_path / "out" / "yield_curve.csv").read_text().splitlines()
+    assert len([r for r in rows if r and r[0].isdigit()]) == 3  # p = 0 and the two nodes
+    assert (tmp_path / "out" / "fig3_yield_curve.png").exists()
+
+
 def test_a_fitted_form_whose_run_broke_has_no_objective(tmp_path):
     """A fitted form's run that gives no force (its grid broke early): that form has no
     objective and a warning says so; the identification's files are all written."""

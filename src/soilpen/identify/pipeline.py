@@ -202,8 +202,18 @@ def _corridor_rows(mean: YieldIdentification,
                    lower: YieldIdentification | None,
                    upper: YieldIdentification | None) -> list[dict[str, float]]:
     p = mean.pressure_Pa
-    lo = evaluate_yield(lower.curve(), p) if lower is not None else np.full(p.shape, math.nan)
-    hi = evaluate_yield(upper.curve(), p) if upper is not None else np.full(p.shape, math.nan)
+
+    def end(ident: YieldIdentification | None) -> np.ndarray:
+        # a series that stopped early (YieldIdentification.stopped) says nothing beyond its
+        # last node: empty there, not its last slope extrapolated
+        if ident is None:
+            return np.full(p.shape, math.nan)
+        sigma = np.asarray(evaluate_yield(ident.curve(), p), dtype=float)
+        if ident.stopped is not None:
+            sigma = np.where(p <= ident.pressure_Pa[-1], sigma, math.nan)
+        return sigma
+
+    lo, hi = end(lower), end(upper)
     return [{"pressure_Pa": float(pi), "yield_stress_Pa": float(si),
              "yield_stress_lower_Pa": float(li), "yield_stress_upper_Pa": float(ui)}
             for pi, si, li, ui in zip(p, mean.yield_stress_Pa, lo, hi, strict=True)]
@@ -424,8 +434,10 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
             # H/d window, the run ending at its end (no record simulated that no number is
             # read from)
             forms.update(_fitted_forms(mean_ident))
-            windowed = [windowed_settings(b, node.window_depth_ratio)
-                        for b, node in zip(base, mean_ident.nodes, strict=True)]
+            # beyond the last node of a mean series that stopped early: the whole record
+            windows = [node.window_depth_ratio for node in mean_ident.nodes]
+            windows += [None] * (len(base) - len(windows))
+            windowed = [windowed_settings(b, w) for b, w in zip(base, windows, strict=True)]
             return [reversed_spec(b, material, forms[name]) for name in FORMS for b in windowed]
 
         after_results: dict[str, list[dict[str, Any]]] = {}
@@ -434,6 +446,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                                        after_results=after_results)
         mean = idents["mean"]
         for name, ident in idents.items():
+            if ident.stopped is not None:
+                warnings.append(f"{name} series stopped: {ident.stopped}")
             for node in ident.nodes:
                 if not node.converged:
                     warnings.append(f"{name} series, {node.velocity_m_s:g} m/s: {node.status}; "
@@ -472,6 +486,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
                        "shots": qs.n.tolist()},
         "adiabat": adiabat,
         "nodes": {name: [nd.to_dict() for nd in ident.nodes] for name, ident in idents.items()},
+        # why a series has fewer nodes than velocities (None: it has them all)
+        "series_stopped": {name: ident.stopped for name, ident in idents.items()},
         "fitted_forms": fitted,
         # how the forms were fitted to the nodes (soilpen.identify.yield_curve.fit_linear)
         "fitted_forms_method": "least squares on sigma at the nodes, each residual relative "

@@ -14,8 +14,8 @@ and ``--peaks short`` make the data the way ``soilpen identify`` reads them inst
 quasistationary force from a run with the identification's Courant number and cycle
 (``IDENTIFICATION_CFL``, ``IDENTIFICATION_TIME_INTEGRATION``), the peak from the short run of
 the identification's adiabat (``pipeline.peak_run_settings``, midpoint cycle): a twin
-experiment with scatter for an identification on that grid (docs/identification.md, "Data
-made on the identification's own grid"). Rerun the bundled demonstration dataset with::
+experiment with scatter for an identification on that grid (docs/identification.md, "The
+demonstration dataset"). Rerun the bundled demonstration dataset with::
 
     python -m soilpen.identify.synthetic --out src/soilpen/data/demo_reversed_flat.csv \\
         --cells-per-radius 10

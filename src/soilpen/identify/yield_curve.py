@@ -764,11 +764,16 @@ class YieldIdentification:
     sigma0_Pa : float
         sigma_y(0) [Pa].
     nodes : tuple of YieldNode
-        In increasing velocity.
+        In increasing velocity; fewer than the velocities when the series ``stopped``.
+    stopped : str or None
+        Why the series ended before its last velocity (no trial there gave a mean face
+        pressure above the previous node's: :meth:`SequentialIdentification._close_node`);
+        None when every velocity has its node.
     """
 
     sigma0_Pa: float
     nodes: tuple[YieldNode, ...]
+    stopped: str | None = None
 
     @property
     def pressure_Pa(self) -> np.ndarray:
@@ -877,6 +882,8 @@ class SequentialIdentification:
         self.guide = guide
         self.trials_per_step = int(trials_per_step)
         self.nodes: list[YieldNode] = []
+        #: why the series ended before its last velocity (``_close_node``), or None
+        self.stopped: str | None = None
         # results of the current velocity's trials, in the order they ran
         self._results: dict[float, dict[str, Any]] = {}
         # a guided series creates each node's search once the guide has that node
@@ -896,12 +903,14 @@ class SequentialIdentification:
 
     @property
     def finished(self) -> bool:
-        return len(self.nodes) == len(self.velocities_m_s)
+        return len(self.nodes) == len(self.velocities_m_s) or self.stopped is not None
 
     @property
     def waiting(self) -> bool:
-        """True while a guided series waits for its guide's node at the current velocity."""
-        return not self.finished and self.guide is not None and self._guide_node is None
+        """True while a guided series waits for its guide's node at the current velocity (a
+        guide that stopped before it has none to give: the series then goes on alone)."""
+        return (not self.finished and self.guide is not None and self._guide_node is None
+                and not self.guide.finished)
 
     @property
     def _guide_node(self) -> YieldNode | None:
@@ -929,6 +938,14 @@ class SequentialIdentification:
     def _current_search(self) -> SlopeSearch:
         if self._search is None:  # guided: start from what the guide found at this velocity
             guide_node = self._guide_node
+            if guide_node is None and self.guide is not None and self.guide.finished:
+                # the guide stopped before this velocity: on from this series' own last slope,
+                # as an unguided series goes on
+                last = self.nodes[-1] if self.nodes else None
+                if last is None:  # pragma: no cover - a series never stops at its first node
+                    raise SimulationError(f"{self.label}: the guide has no node to start from")
+                self._search = self._new_search(max(last.slope, 1e-3), None)
+                return self._search
             if guide_node is None:  # pragma: no cover - callers check waiting first
                 raise SimulationError(f"{self.label}: the guide has no node here yet")
             target = self.targets_N[len(self.nodes)]
@@ -992,6 +1009,33 @@ class SequentialIdentification:
                 f"before half its window (slopes {', '.join(f'{b:.4g}' for b in search.broken)}"
                 f"); the failures are in the run folders of the cache")
         alpha, force = search.best if not search.converged else search.points[-1]
+        p_prev = self.nodes[-1].pressure_Pa if self.nodes else 0.0
+        s_prev = self.nodes[-1].yield_stress_Pa if self.nodes else self.sigma0_Pa
+        status, converged = search.status, search.converged
+        if not _node_pressure(self._results[alpha]) > p_prev:
+            # the broken line needs increasing node pressures; the face pressure of these
+            # runs scatters with the slope (on m = 20 at 335 m/s: 193 to 232 MPa for slopes 1.7
+            # to 18), so keep the best trial above the previous node, and where there is none,
+            # end the series here instead of losing every node found (2026-12-18: a run of 22
+            # minutes stopped so at its upper series' last node)
+            above = [pt for pt in search.points if _node_pressure(self._results[pt[0]]) > p_prev]
+            v = self.velocities_m_s[i]
+            if not above and not self.nodes:
+                raise SimulationError(
+                    f"{self.label}: no trial at {v:g} m/s, the first velocity, gave a mean face "
+                    f"pressure ({self._results[alpha].get('plateau_reason')!r})")
+            if not above:
+                self.stopped = (f"no trial at {v:g} m/s gave a mean face pressure above the "
+                                f"previous node's {p_prev:.4g} Pa (the best: "
+                                f"{_node_pressure(self._results[alpha]):.4g} Pa); the series "
+                                f"ends at the node before")
+                self._results = {}
+                self._search = None
+                return
+            alpha, force = min(above, key=lambda pt: abs(search._g(pt[1])))
+            converged = abs(search._g(force)) < search.delta
+            status = (f"{status}; the best trial's mean face pressure was not above the previous "
+                      f"node's, the best of those above kept (slope {alpha:.4g})")
         result = self._results[alpha]
         windowed = result.get("force_window_depth_ratio") is not None
         p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
@@ -1001,22 +1045,12 @@ class SequentialIdentification:
         first = self._first_usable()
         plateau_found = (guide_node.plateau_found if guide_node is not None
                          else bool((first if windowed else result).get("plateau_found")))
-        if p is None or not math.isfinite(float(p)):
-            raise SimulationError(f"{self.label}: the run at {self.velocities_m_s[i]:g} m/s has "
-                                  f"no mean face pressure ({result.get('plateau_reason')!r})")
-        p = float(p)
-        p_prev = self.nodes[-1].pressure_Pa if self.nodes else 0.0
-        s_prev = self.nodes[-1].yield_stress_Pa if self.nodes else self.sigma0_Pa
-        if not p > p_prev:
-            raise SimulationError(
-                f"{self.label}: node pressures must increase with velocity, but the run at "
-                f"{self.velocities_m_s[i]:g} m/s has a mean face pressure of {p:.4g} Pa, not above "
-                f"the previous node's {p_prev:.4g} Pa")
+        p = float(p)  # above p_prev, so finite
         self.nodes.append(YieldNode(
             velocity_m_s=self.velocities_m_s[i], target_force_N=self.targets_N[i],
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
             slope=alpha, pressure_Pa=p, yield_stress_Pa=s_prev + alpha * (p - p_prev),
-            converged=search.converged, status=search.status,
+            converged=converged, status=status,
             runs=len(search.points) + len(search.broken),
             plateau_found=plateau_found, trials=tuple(search.points),
             window_depth_ratio=self._window, broken_slopes=tuple(search.broken)))
@@ -1031,7 +1065,16 @@ class SequentialIdentification:
     def result(self) -> YieldIdentification:
         if not self.finished:
             raise SimulationError(f"{self.label}: the identification has not finished")
-        return YieldIdentification(self.sigma0_Pa, tuple(self.nodes))
+        return YieldIdentification(self.sigma0_Pa, tuple(self.nodes), self.stopped)
+
+
+def _node_pressure(result: Mapping[str, Any]) -> float:
+    """The node pressure a trial's run gives: its mean face pressure over the window the
+    velocity's trials share, or over its plateau (:meth:`SequentialIdentification._close_node`);
+    NaN where the run has none (a NaN is never above the previous node)."""
+    windowed = result.get("force_window_depth_ratio") is not None
+    p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
+    return math.nan if p is None else float(p)
 
 
 @dataclass(frozen=True)
