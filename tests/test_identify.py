@@ -614,6 +614,38 @@ def test_a_series_with_no_trial_above_the_last_node_stops_there(tmp_path):
     assert (tmp_path / "out" / "fig3_yield_curve.png").exists()
 
 
+def test_slope_search_ends_when_only_slopes_next_to_a_broken_one_are_left():
+    """Every force below the target, and the runs from slope 2 on break the grid: the search
+    does not creep towards 2 (each trial halving the distance) until max_evaluations; it ends
+    once its next trial would come within 1 % of an evaluated slope, the best point kept. A
+    search whose root lies below the broken slope still converges (below)."""
+    from soilpen.identify.yield_curve import BROKEN_CLEARANCE
+
+    target = 10.0
+    # (max_broken raised: three broken trials end a search anyway, this rule is for fewer)
+    search = SlopeSearch(target_N=target, alpha_start=1.0, delta=0.02, max_broken=10)
+    while not search.finished:
+        a = search.propose()
+        if a >= 2.0:
+            search.feed_broken(a)
+        else:
+            search.feed(a, 8.0 + 0.2 * a)  # 15-20 % below the target, flat
+    assert search.status.startswith("no slope left between the trials and")
+    assert len(search.points) + len(search.broken) < search.max_evaluations
+    near = max(a for a, _ in search.points)
+    assert 2.0 / near < BROKEN_CLEARANCE ** 2  # it went as close as the rule allows
+    assert search.best == max(search.points, key=lambda pt: pt[1])
+    # the root at 1.9, short of the broken slopes: converged as before
+    search = SlopeSearch(target_N=target, alpha_start=1.0, delta=0.001)
+    while not search.finished:
+        a = search.propose()
+        if a >= 2.0:
+            search.feed_broken(a)
+        else:
+            search.feed(a, target * (a / 1.9) ** 2)
+    assert search.converged
+
+
 def test_a_fitted_form_whose_run_broke_has_no_objective(tmp_path):
     """A fitted form's run that gives no force (its grid broke early): that form has no
     objective and a warning says so; the identification's files are all written."""

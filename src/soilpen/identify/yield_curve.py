@@ -294,6 +294,12 @@ def objective(forces_N: Sequence[float], targets_N: Sequence[float]) -> float:
 
 # --------------------------------------------------------------------------- slope search
 
+#: A slope search ends when its next trial, kept short of a slope whose run broke the grid,
+#: would come within this factor of a slope it has evaluated
+#: (:meth:`SlopeSearch._check_exhausted`).
+BROKEN_CLEARANCE = 1.01
+
+
 @dataclass
 class SlopeSearch:
     """Find alpha with ``|F(alpha) - F*| / F* < delta``, F increasing in alpha; a state machine.
@@ -321,8 +327,9 @@ class SlopeSearch:
     across which ``ln F`` changes faster than ``max_log_sensitivity`` times ``ln alpha`` ends
     the search too: the force jumps across the target there (on the flat head's grid at the
     edge, docs/identification.md "Honest limits"), and halving such a bracket only repeats the
-    jump (14 runs at one node of the full reproduction). The best point (smallest misfit) is
-    then kept.
+    jump (14 runs at one node of the full reproduction). So does a next trial that, kept short
+    of a slope whose run broke the grid, would come within 1 % of a slope already evaluated
+    (``BROKEN_CLEARANCE``). The best point (smallest misfit) is then kept.
 
     Attributes
     ----------
@@ -452,6 +459,7 @@ class SlopeSearch:
             self.status = f"{len(self.broken)} trials broke the grid (slopes {slopes})"
         elif len(self.points) + len(self.broken) >= self.max_evaluations:
             self.status = f"not converged after {self.max_evaluations} runs"
+        self._check_exhausted()
 
     def _aim(self) -> float:
         if not self.points:
@@ -631,6 +639,28 @@ class SlopeSearch:
             self.status = f"force too low even with slope alpha_max = {self.alpha_max:g}"
         if not self.finished and len(self.points) + len(self.broken) >= self.max_evaluations:
             self.status = f"not converged after {self.max_evaluations} runs"
+        self._check_exhausted()
+
+    def _check_exhausted(self) -> None:
+        """End the search when its next slope, kept short of a slope whose run broke the grid
+        (:meth:`_clear_of_broken`), would lie within a factor ``BROKEN_CLEARANCE`` of a slope
+        already evaluated: the slopes between the trials and the broken one are used up, and
+        creeping on towards it (each trial halving the distance in ln alpha) only repeats the
+        force there. In the one-step-made m = 20 twin (2026-12-18, upper series, 335 m/s) six
+        trials went from 17.78 to 18.07 below a broken 18.08, all 15 % under the target, while
+        the other worker had nothing to do; in its 275 m/s node three went from 0.466 to 0.493
+        below a broken 0.497. The best point is kept."""
+        if self.finished or not self.broken or not self.points:
+            return
+        aimed = self._aim()
+        kept = self._clear_of_broken(aimed)
+        if kept == aimed or not kept > 0.0:
+            return
+        near = math.log(BROKEN_CLEARANCE)
+        if any(a > 0.0 and abs(math.log(kept / a)) < near for a, _ in self.points):
+            nearest = min(self.broken, key=lambda b: abs(b - kept))
+            self.status = (f"no slope left between the trials and {nearest:.4g}, whose run broke "
+                           "the grid")
 
 
 def guided_start(trials: Sequence[tuple[float, float]], target_N: float, guide_slope: float,
