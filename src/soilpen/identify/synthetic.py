@@ -92,7 +92,7 @@ def simulate_truth(velocities_m_s: Sequence[float], *, cells_per_radius: int,
     results = run_many(specs, worker, cache_dir=cache_dir, scheduler_address=scheduler_address,
                        progress=progress, label="synthetic data")
     truth = [{"velocity_m_s": b["velocity_m_s"], "settings": b, "results": r}
-             for b, r in zip(base, results, strict=False)]
+             for b, r in zip(base, results[:len(base)], strict=True)]
     if short:
         for item, b, r in zip(truth, short, results[len(base):], strict=True):
             item["peak_settings"], item["peak_results"] = b, r

@@ -969,12 +969,9 @@ class SequentialIdentification:
         if self._search is None:  # guided: start from what the guide found at this velocity
             guide_node = self._guide_node
             if guide_node is None and self.guide is not None and self.guide.finished:
-                # the guide stopped before this velocity: on from this series' own last slope,
-                # as an unguided series goes on
-                last = self.nodes[-1] if self.nodes else None
-                if last is None:  # pragma: no cover - a series never stops at its first node
-                    raise SimulationError(f"{self.label}: the guide has no node to start from")
-                self._search = self._new_search(max(last.slope, 1e-3), None)
+                # the guide stopped before this velocity (never at its first: _close_node), so
+                # this series has a node there: on from its own last slope, as unguided
+                self._search = self._new_search(max(self.nodes[-1].slope, 1e-3), None)
                 return self._search
             if guide_node is None:  # pragma: no cover - callers check waiting first
                 raise SimulationError(f"{self.label}: the guide has no node here yet")
@@ -1042,7 +1039,8 @@ class SequentialIdentification:
         p_prev = self.nodes[-1].pressure_Pa if self.nodes else 0.0
         s_prev = self.nodes[-1].yield_stress_Pa if self.nodes else self.sigma0_Pa
         status, converged = search.status, search.converged
-        if not _node_pressure(self._results[alpha]) > p_prev:
+        p = _node_pressure(self._results[alpha])
+        if not p > p_prev:
             # the broken line needs increasing node pressures; the face pressure of these
             # runs scatters with the slope (on m = 20 at 335 m/s: 193 to 232 MPa for slopes 1.7
             # to 18), so keep the best trial above the previous node, and where there is none,
@@ -1056,26 +1054,24 @@ class SequentialIdentification:
                     f"pressure ({self._results[alpha].get('plateau_reason')!r})")
             if not above:
                 self.stopped = (f"no trial at {v:g} m/s gave a mean face pressure above the "
-                                f"previous node's {p_prev:.4g} Pa (the best: "
-                                f"{_node_pressure(self._results[alpha]):.4g} Pa); the series "
-                                f"ends at the node before")
+                                f"previous node's {p_prev:.4g} Pa (the best: {p:.4g} Pa); the "
+                                "series ends at the node before")
                 self._results = {}
                 self._search = None
                 return
             alpha, force = min(above, key=lambda pt: abs(search._g(pt[1])))
+            p = _node_pressure(self._results[alpha])
             converged = abs(search._g(force)) < search.delta
             status = (f"{status}; the best trial's mean face pressure was not above the previous "
                       f"node's, the best of those above kept (slope {alpha:.4g})")
         result = self._results[alpha]
         windowed = result.get("force_window_depth_ratio") is not None
-        p = result.get("window_face_pressure_Pa" if windowed else "mean_face_pressure_Pa")
         # a windowed run's plateau rule saw only the window: the verdict of the run that
         # chose the window stands (the first trial's, or the guide's)
         guide_node = self._guide_node
         first = self._first_usable()
         plateau_found = (guide_node.plateau_found if guide_node is not None
                          else bool((first if windowed else result).get("plateau_found")))
-        p = float(p)  # above p_prev, so finite
         self.nodes.append(YieldNode(
             velocity_m_s=self.velocities_m_s[i], target_force_N=self.targets_N[i],
             force_N=force, relative_error=(force - self.targets_N[i]) / self.targets_N[i],
