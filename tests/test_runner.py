@@ -28,8 +28,15 @@ from soilpen.errors import (
     RunInterruptedError,
     SimulationError,
 )
-from soilpen.identify import WORKER_ENV, RunCache, RunError, rich_run_progress, run_many
-from soilpen.identify.runner import RESULT_FILE, SPEC_FILE, _Eta, run_adaptive
+from soilpen.identify import WORKER_ENV, RunCache, RunError, rich_run_progress, run_many, runner
+from soilpen.identify.runner import (
+    RESULT_FILE,
+    SPEC_FILE,
+    _Eta,
+    _run_threads,
+    local_worker_env,
+    run_adaptive,
+)
 from soilpen.io.results import input_digest
 
 # --------------------------------------------------------------------------- run functions
@@ -363,9 +370,15 @@ def test_local_cluster_one_numba_thread_per_worker(tmp_path):
     assert len(calls(log)) == 5
     fresh = results[2]
     assert fresh["pid"] != os.getpid()  # ran in a worker process
-    assert fresh["numba_config_threads"] == 1
-    assert fresh["numba_threads"] == 1
-    assert {k: fresh[f"env_{k}"] for k in WORKER_ENV} == WORKER_ENV
+    env = local_worker_env()
+    cores = int(env["NUMBA_NUM_THREADS"])
+    assert fresh["numba_config_threads"] == cores
+    # the one run in flight is given every core the workers may use (elastic threads)
+    assert fresh["numba_threads"] == cores
+    assert RunCache(cache_dir).record(specs[2])["provenance"]["numba_threads"] == cores
+    assert {k: fresh[f"env_{k}"] for k in WORKER_ENV} == {k: env.get(k) for k in WORKER_ENV}
+    if cores > 1:
+        assert env["NUMBA_THREADING_LAYER"] == "omp" and env["OMP_WAIT_POLICY"] == "PASSIVE"
     # the workers' environment is given to the Nanny, it does not leak into this process
     assert os.environ.get("NUMBA_NUM_THREADS") == env_before
 
@@ -499,3 +512,36 @@ def test_adaptive_chains_do_not_wait_for_each_other_on_a_cluster(tmp_path):
     jobs, on_result, again = chains(log, {"fast": 4, "slow": 2}, {"fast": 0.05, "slow": 3.0})
     run_adaptive(jobs, on_result, fake_run, cache_dir=cache_dir, n_workers=0)
     assert sorted(again) == sorted(order)
+
+
+def test_threads_of_a_run_are_its_share_of_the_cores(monkeypatch):
+    assert _run_threads(None, 1) is None  # a cluster started elsewhere: numba as it is
+    assert [_run_threads(2, k) for k in (0, 1, 2, 3)] == [2, 2, 1, 1]
+    assert [_run_threads(4, k) for k in (1, 2, 3)] == [4, 2, 1]
+    # without numba's OpenMP layer the local workers keep one thread each, runs no count
+    monkeypatch.setattr(runner, "_openmp_layer_loads", lambda: False)
+    assert runner.local_worker_env() == WORKER_ENV
+    assert runner._elastic_cores(runner.local_worker_env()) is None
+    monkeypatch.setattr(runner, "_openmp_layer_loads", lambda: True)
+    assert runner._elastic_cores(runner.local_worker_env()) == (
+        runner.local_cores() if runner.local_cores() > 1 else None)
+
+
+def test_adaptive_run_alone_takes_every_core_two_together_share_them(tmp_path):
+    """Elastic threads (docs/runner.md): on the local cluster a run that starts while no other
+    is in flight is given every core the workers may use as numba threads, two that start
+    together half of them each; the thread count is not part of the digest."""
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    specs = make_specs(log, [50, 100, 200], sleep_s=0.1)
+    seen = {}
+
+    def on_result(tag, result):
+        seen[tag] = result["numba_threads"]
+        return [("b", specs[1]), ("c", specs[2])] if tag == "a" else []
+
+    run_adaptive([("a", specs[0])], on_result, env_run, cache_dir=cache_dir, n_workers=2)
+    cores = int(local_worker_env()["NUMBA_NUM_THREADS"])
+    assert seen == {"a": cores, "b": max(1, cores // 2), "c": max(1, cores // 2)}
+    cache = RunCache(cache_dir)
+    assert [cache.record(s)["provenance"]["numba_threads"] for s in specs] == [
+        cores, max(1, cores // 2), max(1, cores // 2)]

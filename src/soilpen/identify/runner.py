@@ -16,8 +16,9 @@ A run is described by a JSON-able dict ``spec``; its identity is
         result.json    written LAST, atomically: the run is finished iff this file exists
 
 Execution: a ``LocalCluster`` of worker processes started for one :func:`run_many` call (one
-thread and one numba thread per worker), an existing cluster given by its scheduler address,
-or an in-process loop for tests and debugging.
+task thread per worker; each run is given the cores no other run in flight uses, as numba
+threads: :func:`local_worker_env`), an existing cluster given by its scheduler address (one
+numba thread per worker, :data:`WORKER_ENV`), or an in-process loop for tests and debugging.
 
 dask and rich are imported inside the functions that need them, so that importing soilpen
 stays cheap.
@@ -57,6 +58,8 @@ __all__ = [
     "ProgressCallback",
     "RunCache",
     "RunError",
+    "local_cores",
+    "local_worker_env",
     "rich_run_progress",
     "run_adaptive",
     "run_many",
@@ -70,17 +73,69 @@ RESULT_FILE = "result.json"
 #: ``scheduler_address`` value that selects the in-process loop (no Dask at all).
 SYNCHRONOUS = "synchronous"
 
-#: Environment of every worker of the local cluster. Each worker is one process with one task
-#: thread; a numba kernel that spawned a thread per core inside each of them would oversubscribe
-#: the machine (2 workers x 2 numba threads on 2 cores), and the default OpenMP layer of numba
-#: stalls badly when cores are shared (see tests/conftest.py). NUMBA_NUM_THREADS is read when
-#: numba is first imported, which in a worker happens only when the first task is unpickled,
-#: after the Nanny has applied this environment.
+#: Environment the workers of a cluster started elsewhere (``scheduler_address``) should have,
+#: and that the local cluster's have where numba's OpenMP layer cannot load: one process with
+#: one task thread and one numba thread. A numba kernel that spawned a thread per core inside
+#: each of them would oversubscribe the machine (2 workers x 2 numba threads on 2 cores), and
+#: numba's default OpenMP layer, its threads spinning, stalls badly when cores are shared (see
+#: tests/conftest.py). NUMBA_NUM_THREADS is read when numba is first imported, which in a
+#: worker happens only when the first task is unpickled, after the Nanny has applied this
+#: environment.
 WORKER_ENV: dict[str, str] = {
     "NUMBA_NUM_THREADS": "1",
     "NUMBA_THREADING_LAYER": "workqueue",
     "OMP_NUM_THREADS": "1",
 }
+
+#: Addresses of the local clusters :func:`shared_scheduler` started and that are still up:
+#: their workers have :func:`local_worker_env`, so their runs get elastic threads.
+_LOCAL_SCHEDULERS: set[str] = set()
+
+
+def local_cores() -> int:
+    """Cores this process may run on (its CPU affinity; the CPU count where that is unknown)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _openmp_layer_loads() -> bool:
+    """Whether numba's OpenMP threading layer loads here (it needs the system's libgomp)."""
+    try:
+        import numba.np.ufunc.omppool  # noqa: F401  # loads the library, starts no thread
+    except Exception:  # an ImportError, or an OSError from the loader
+        return False
+    return True
+
+
+def local_worker_env() -> dict[str, str]:
+    """Environment of the workers of the local cluster: **elastic threads** where numba's
+    OpenMP layer loads, else :data:`WORKER_ENV`.
+
+    Elastic: NUMBA_NUM_THREADS the cores, the OpenMP layer with passive waiting
+    (``OMP_WAIT_POLICY=PASSIVE``: an idle thread sleeps instead of spinning), and each run
+    given ``cores // runs in flight`` threads when it starts (:func:`_execute`). An
+    identification's sequential searches leave one of two workers idle for a third of the time
+    (docs/identification.md); a run alone then takes both cores, 1.78 times as fast, to the
+    same bit (the solver's results do not depend on its thread count). Two runs of two threads
+    each on two cores cost 3 % more than two of one thread each, a run of two threads beside one
+    of one thread nothing measurable (docs/runner.md, "Threads of a run")."""
+    if not _openmp_layer_loads():
+        return dict(WORKER_ENV)
+    return {"NUMBA_NUM_THREADS": str(local_cores()), "NUMBA_THREADING_LAYER": "omp",
+            "OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
+
+
+def _elastic_cores(env: Mapping[str, str]) -> int | None:
+    """The cores shared out among a local cluster's runs with ``env``, None for one thread each."""
+    cores = int(env.get("NUMBA_NUM_THREADS", "1"))
+    return cores if cores > 1 else None
+
+
+def _run_threads(cores: int | None, in_flight: int) -> int | None:
+    """Numba threads of a run that starts with ``in_flight`` runs (itself included) running."""
+    return None if cores is None else max(1, cores // max(1, in_flight))
 
 #: ``progress(done, running, total, message)``: runs finished (cached ones included), runs in
 #: flight (an estimate on a cluster: min(remaining, worker threads)), unique runs in all, text.
@@ -279,22 +334,34 @@ class RunCache:
 # --------------------------------------------------------------------------- worker side
 
 def _execute(func: Callable[[dict[str, Any], Path], Mapping[str, Any]], spec: dict[str, Any],
-             run_dir: str) -> dict[str, Any]:
+             run_dir: str, threads: int | None = None) -> dict[str, Any]:
     """Run ``func`` on a worker (or in process) and return its result as plain JSON types,
     with the wall time and the provenance of the worker process.
 
+    ``threads``: numba threads for the run (at most the worker's NUMBA_NUM_THREADS; the
+    provenance records ``numba_threads``), None to leave numba as it is. It is not part of the
+    spec: the solver's results do not depend on it, so neither does the run's digest.
     Converting to JSON here, not in the caller, makes a result that cannot be stored fail as
     that run's error, naming its digest, instead of breaking the collection loop."""
+    used = None
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        used = numba.get_num_threads()
     start = time.perf_counter()
     result = func(spec, Path(run_dir))
     elapsed_s = time.perf_counter() - start
     if not isinstance(result, Mapping):
         raise TypeError(f"{getattr(func, '__name__', func)!s} returned "
                         f"{type(result).__name__}, not a dict")
+    run_provenance = provenance()
+    if used is not None:
+        run_provenance["numba_threads"] = used
     return {
         "result": to_jsonable(result, nonfinite="null", where="result"),
         "elapsed_s": elapsed_s,
-        "provenance": provenance(),
+        "provenance": run_provenance,
     }
 
 
@@ -372,11 +439,12 @@ def _run_in_process(todo: dict[str, dict[str, Any]], func: Callable, cache: RunC
 
 @contextlib.contextmanager
 def _local_cluster(n_workers: int) -> Iterator[Any]:
-    """A LocalCluster of ``n_workers`` processes, one task thread and :data:`WORKER_ENV` each."""
+    """A LocalCluster of ``n_workers`` processes, one task thread and
+    :func:`local_worker_env` each."""
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      env=dict(WORKER_ENV), dashboard_address=None,
+                      env=local_worker_env(), dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster:
         yield cluster
 
@@ -385,34 +453,45 @@ def _local_cluster(n_workers: int) -> Iterator[Any]:
 def shared_scheduler(address: str | None, n_workers: int = 2) -> Iterator[str | None]:
     """The scheduler address for many :func:`run_many` / :func:`run_adaptive` calls: ``address``
     as given (a cluster's, or ``"synchronous"``), or, for None, one local cluster of
-    ``n_workers`` started for the whole ``with`` block instead of one per call."""
+    ``n_workers`` started for the whole ``with`` block instead of one per call (its runs get
+    elastic threads, as those of a cluster started for one call)."""
     if address is not None:
         yield address
         return
     with _local_cluster(n_workers) as cluster:
-        yield cluster.scheduler_address
+        local = cluster.scheduler_address
+        _LOCAL_SCHEDULERS.add(local)
+        try:
+            yield local
+        finally:
+            _LOCAL_SCHEDULERS.discard(local)
 
 
 @contextlib.contextmanager
-def _client(scheduler_address: str | None, n_workers: int) -> Iterator[Any]:
-    """A Dask client of a local cluster started for one call (address None) or of the
-    cluster at ``scheduler_address`` (whose workers' environment is checked)."""
+def _client(scheduler_address: str | None, n_workers: int) -> Iterator[tuple[Any, int | None]]:
+    """A Dask client of a local cluster started for one call (address None), of one started by
+    :func:`shared_scheduler`, or of the cluster at ``scheduler_address`` (whose workers'
+    environment is checked), with the cores its runs share (:func:`_elastic_cores`; None
+    for a cluster started elsewhere: one numba thread a worker, as its workers were set up)."""
     from dask.distributed import Client
 
     if scheduler_address is None:
         with _local_cluster(n_workers) as cluster, Client(cluster) as client:
-            yield client
+            yield client, _elastic_cores(local_worker_env())
+    elif scheduler_address in _LOCAL_SCHEDULERS:
+        with Client(scheduler_address) as client:
+            yield client, _elastic_cores(local_worker_env())
     else:
         with Client(scheduler_address) as client:
             _check_cluster_env(client, scheduler_address)
-            yield client
+            yield client, None
 
 
 def _submit(client: Any, func: Callable, spec: dict[str, Any], run_dir: Path, label: str,
-            digest: str) -> Any:
+            digest: str, threads: int | None = None) -> Any:
     # pure=False: a run may depend on files and must never be merged with another task by
     # dask; the digest in the key shows which run is which on the dashboard.
-    return client.submit(_execute, func, spec, str(run_dir), pure=False,
+    return client.submit(_execute, func, spec, str(run_dir), threads, pure=False,
                          key=f"{label}-{digest[:16]}-{os.urandom(4).hex()}")
 
 
@@ -426,14 +505,18 @@ def _future_error(future: Any) -> BaseException:
 
 
 def _collect(client: Any, todo: dict[str, dict[str, Any]], func: Callable, cache: RunCache,
-             book: _Book, keep_going: bool) -> dict[str, dict[str, Any]]:
-    """Submit every run to ``client`` and store each result as soon as it is done."""
+             book: _Book, keep_going: bool, cores: int | None) -> dict[str, dict[str, Any]]:
+    """Submit every run to ``client`` and store each result as soon as it is done; with
+    elastic ``cores`` (:func:`local_worker_env`) each run gets its share of the cores among
+    the runs that start together."""
     from dask.distributed import as_completed
 
     slots = max(1, sum(client.nthreads().values()))
+    threads = _run_threads(cores, min(slots, len(todo)))
     futures = {}
     for digest, spec in todo.items():
-        futures[_submit(client, func, spec, cache.prepare(spec), book.label, digest)] = digest
+        futures[_submit(client, func, spec, cache.prepare(spec), book.label, digest,
+                        threads)] = digest
     remaining = len(futures)
     book.report(min(slots, remaining), f"{remaining} runs submitted to {slots} worker threads")
     results: dict[str, dict[str, Any]] = {}
@@ -585,8 +668,8 @@ def run_many(specs: Sequence[Mapping[str, Any]],
             book.report(0, f"{len(results)} of {len(unique)} from the cache; "
                            f"{len(todo)} to run")
             workers = min(2, len(todo)) if n_workers is None else n_workers
-            with _client(scheduler_address, workers) as client:
-                results.update(_collect(client, todo, func, cache, book, keep_going))
+            with _client(scheduler_address, workers) as (client, cores):
+                results.update(_collect(client, todo, func, cache, book, keep_going, cores))
     else:
         book.report(0, f"all {len(unique)} runs from the cache")
     book.raise_failures()
@@ -700,7 +783,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
 
     from dask.distributed import as_completed
 
-    def drive(client: Any) -> None:
+    def drive(client: Any, cores: int | None) -> None:
         futures: dict[Any, tuple[str, dict[str, Any]]] = {}
         completed = as_completed()
 
@@ -709,10 +792,14 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
 
         def submit() -> None:
             free = slots() - len(futures)
+            # the runs that start now share the cores with those in flight (elastic threads:
+            # a run alone, while a search waits for it, takes every core)
+            threads = _run_threads(cores, len(futures) + min(free, len(to_start)))
             while to_start and free > 0:
                 free -= 1
                 _, _, digest, spec = heapq.heappop(to_start)
-                future = _submit(client, func, spec, cache.prepare(spec), label, digest)
+                future = _submit(client, func, spec, cache.prepare(spec), label, digest,
+                                 threads)
                 futures[future] = (digest, spec)
                 completed.add(future)
 
@@ -735,8 +822,8 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
                 client.cancel(pending)
 
     book.report(0, f"{book.done} of {book.total} from the cache; {len(to_start)} to run")
-    with _client(scheduler_address, 2 if n_workers is None else n_workers) as client:
-        drive(client)
+    with _client(scheduler_address, 2 if n_workers is None else n_workers) as (client, cores):
+        drive(client, cores)
     return book.total
 
 
