@@ -351,6 +351,43 @@ def test_parallel_kernels_give_the_serial_results(tmp_path, monkeypatch):
         np.testing.assert_array_equal(a[name].values, b[name].values)
 
 
+def test_a_run_follows_its_thread_source_mid_run_to_the_same_bits(tmp_path, monkeypatch):
+    """Elastic threads (docs/runner.md): under stepper.follow_thread_source a stepping solver
+    asks its source every THREAD_POLL_CYCLES cycles and changes its numba threads from that
+    cycle on (one to two here, serial to parallel kernels), and the history is the one of a
+    run on one thread to the bit."""
+    import numba
+
+    from soilpen.solver import stepper
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread here")
+    monkeypatch.setattr(stepper, "PARALLEL_MIN_CELLS", 0)
+    monkeypatch.setattr(stepper, "THREAD_POLL_CYCLES", 8)  # a short run: ask often
+    settings = _settings(velocity_m_s=300.0, threads=1, final_depth_ratio=0.2)
+    run_reversed(settings, tmp_path / "a")
+    asked = []
+
+    def source():
+        asked.append(numba.get_num_threads())
+        return 1 if len(asked) < 3 else 2  # two threads from the third question on
+
+    numba.set_num_threads(1)
+    try:
+        with stepper.follow_thread_source(source):
+            run_reversed(settings.model_copy(update={"threads": None}), tmp_path / "b")
+        threads_after = numba.get_num_threads()
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert asked[:3] == [1, 1, 1] and set(asked[3:]) == {2}
+    assert threads_after == 2
+    a = read_history(tmp_path / "a" / "history.nc")
+    b = read_history(tmp_path / "b" / "history.nc")
+    assert len(asked) >= (a["time_s"].size - 1) // stepper.THREAD_POLL_CYCLES
+    for name in ("time_s", "force_N", "face_pressure_Pa", "kinetic_J", "internal_J"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+
+
 # --------------------------------------------------------------------------- scenario registry
 
 def test_reversed_is_a_registered_scenario():

@@ -93,6 +93,27 @@ def env_run(spec: dict, run_dir: Path) -> dict:
     return out
 
 
+def waits_for_more_threads(spec: dict, run_dir: Path) -> dict:
+    """Reads its run folder's threads file (elastic threads) until it says more than the
+    count the run started with, or ``sleep_s`` has passed; reports what it saw."""
+    import numba
+
+    from soilpen.identify.runner import THREADS_FILE
+
+    start = numba.get_num_threads()
+    seen = None
+    deadline = time.monotonic() + spec.get("sleep_s", 0.05)
+    while time.monotonic() < deadline:
+        path = run_dir / THREADS_FILE
+        seen = int(path.read_text()) if path.exists() else None
+        if seen is not None and seen > start:
+            break
+        time.sleep(0.02)
+    out = fake_run({**spec, "sleep_s": 0.0}, run_dir)
+    out.update(started_threads=start, file_threads=seen)
+    return out
+
+
 def mesh_failure(spec: dict, run_dir: Path) -> dict:
     raise MeshFailureError("cell inverted", cycle=17, time_s=2.5e-4, cell=(3, 4))
 
@@ -545,3 +566,24 @@ def test_adaptive_run_alone_takes_every_core_two_together_share_them(tmp_path):
     cache = RunCache(cache_dir)
     assert [cache.record(s)["provenance"]["numba_threads"] for s in specs] == [
         cores, max(1, cores // 2), max(1, cores // 2)]
+
+
+def test_adaptive_run_left_alone_is_told_to_take_every_core(tmp_path):
+    """Two runs start together (a share of the cores each); when the short one is handed
+    back the long one's threads file says every core, which its solver follows mid-run
+    (stepper.follow_thread_source); the file is gone once the run is handed back."""
+    from soilpen.identify.runner import THREADS_FILE
+
+    cores = int(local_worker_env()["NUMBA_NUM_THREADS"])
+    if cores < 2:
+        pytest.skip("one core: nothing to share")
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    long_run, short_run = make_specs(log, [50, 100])
+    long_run["sleep_s"], short_run["sleep_s"] = 20.0, 0.1
+    seen = {}
+    run_adaptive([("long", long_run), ("short", short_run)],
+                 lambda tag, r: seen.update({tag: r}) or [], waits_for_more_threads,
+                 cache_dir=cache_dir, n_workers=2)
+    assert seen["long"]["started_threads"] == cores // 2
+    assert seen["long"]["file_threads"] == cores  # told before its 20 s were up
+    assert not (RunCache(cache_dir).root / input_digest(long_run) / THREADS_FILE).exists()

@@ -134,8 +134,51 @@ def _elastic_cores(env: Mapping[str, str]) -> int | None:
 
 
 def _run_threads(cores: int | None, in_flight: int) -> int | None:
-    """Numba threads of a run that starts with ``in_flight`` runs (itself included) running."""
+    """Numba threads of each run while ``in_flight`` runs are running."""
     return None if cores is None else max(1, cores // max(1, in_flight))
+
+
+#: File in a running run's folder that tells it its numba threads (elastic threads): written
+#: by the caller when the runs in flight change, read by the run's solver every
+#: ``stepper.THREAD_POLL_CYCLES`` cycles, removed when the run is handed over.
+THREADS_FILE = ".numba_threads"
+
+
+def _read_threads(path: Path) -> int | None:
+    """The thread count in ``path``, None if there is none (yet) or it cannot be read."""
+    try:
+        return int(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+class _ThreadShares:
+    """The caller's side of elastic threads: ``cores // runs in flight`` written to the
+    :data:`THREADS_FILE` of every run in flight whenever that changes. No-op for None cores."""
+
+    def __init__(self, cores: int | None, cache: RunCache) -> None:
+        self.cores = cores
+        self.cache = cache
+        self.told: dict[str, int] = {}
+
+    def started(self, digest: str, threads: int | None) -> None:
+        if threads is not None:
+            self.told[digest] = threads
+
+    def share(self, digests: Sequence[str], in_flight: int) -> None:
+        threads = _run_threads(self.cores, in_flight)
+        if threads is None:
+            return
+        for digest in digests:
+            if self.told.get(digest) != threads:
+                with contextlib.suppress(OSError):  # a hint: the run goes on without it
+                    atomic_write_text(self.cache.root / digest / THREADS_FILE, str(threads))
+                self.told[digest] = threads
+
+    def done(self, digest: str) -> None:
+        if self.told.pop(digest, None) is not None:
+            with contextlib.suppress(OSError):
+                (self.cache.root / digest / THREADS_FILE).unlink(missing_ok=True)
 
 #: ``progress(done, running, total, message)``: runs finished (cached ones included), runs in
 #: flight (an estimate on a cluster: min(remaining, worker threads)), unique runs in all, text.
@@ -338,19 +381,27 @@ def _execute(func: Callable[[dict[str, Any], Path], Mapping[str, Any]], spec: di
     """Run ``func`` on a worker (or in process) and return its result as plain JSON types,
     with the wall time and the provenance of the worker process.
 
-    ``threads``: numba threads for the run (at most the worker's NUMBA_NUM_THREADS; the
-    provenance records ``numba_threads``), None to leave numba as it is. It is not part of the
-    spec: the solver's results do not depend on it, so neither does the run's digest.
+    ``threads``: numba threads for the run to start with (at most the worker's
+    NUMBA_NUM_THREADS; the provenance records ``numba_threads``, the count at the start), and
+    the solver then follows the :data:`THREADS_FILE` of ``run_dir``; None to leave numba as it
+    is. It is not part of the spec: the solver's results do not depend on it, so neither does
+    the run's digest.
     Converting to JSON here, not in the caller, makes a result that cannot be stored fail as
     that run's error, naming its digest, instead of breaking the collection loop."""
     used = None
+    follow: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
     if threads is not None:
         import numba
 
+        from soilpen.solver.stepper import follow_thread_source
+
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
         used = numba.get_num_threads()
+        hint = Path(run_dir) / THREADS_FILE
+        follow = follow_thread_source(lambda: _read_threads(hint))
     start = time.perf_counter()
-    result = func(spec, Path(run_dir))
+    with follow:
+        result = func(spec, Path(run_dir))
     elapsed_s = time.perf_counter() - start
     if not isinstance(result, Mapping):
         raise TypeError(f"{getattr(func, '__name__', func)!s} returned "
@@ -513,19 +564,26 @@ def _collect(client: Any, todo: dict[str, dict[str, Any]], func: Callable, cache
 
     slots = max(1, sum(client.nthreads().values()))
     threads = _run_threads(cores, min(slots, len(todo)))
+    shares = _ThreadShares(cores, cache)
     futures = {}
     for digest, spec in todo.items():
         futures[_submit(client, func, spec, cache.prepare(spec), book.label, digest,
                         threads)] = digest
+        shares.started(digest, threads)
     remaining = len(futures)
     book.report(min(slots, remaining), f"{remaining} runs submitted to {slots} worker threads")
     results: dict[str, dict[str, Any]] = {}
+    left = dict.fromkeys(todo)  # the runs not handed back yet, in the order submitted
     completed = as_completed(futures)
     try:
         for future in completed:
             digest = futures[future]
+            left.pop(digest, None)
+            shares.done(digest)
             remaining -= 1
             running = min(slots, remaining)
+            # which of the runs left are running is the cluster's business: tell them all
+            shares.share(list(left), running)
             if future.status == "finished":
                 results[digest] = book.finished(todo[digest], digest, future.result(), running)
                 continue
@@ -786,6 +844,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
     def drive(client: Any, cores: int | None) -> None:
         futures: dict[Any, tuple[str, dict[str, Any]]] = {}
         completed = as_completed()
+        shares = _ThreadShares(cores, cache)
 
         def slots() -> int:  # read at each hand-over: a cluster's workers may come and go
             return max(1, sum(client.nthreads().values()))
@@ -793,13 +852,17 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         def submit() -> None:
             free = slots() - len(futures)
             # the runs that start now share the cores with those in flight (elastic threads:
-            # a run alone, while a search waits for it, takes every core)
+            # a run alone, while a search waits for it, takes every core), and those in flight
+            # are told their new share
             threads = _run_threads(cores, len(futures) + min(free, len(to_start)))
+            shares.share([d for d, _ in futures.values()],
+                         len(futures) + min(free, len(to_start)))
             while to_start and free > 0:
                 free -= 1
                 _, _, digest, spec = heapq.heappop(to_start)
                 future = _submit(client, func, spec, cache.prepare(spec), label, digest,
                                  threads)
+                shares.started(digest, threads)
                 futures[future] = (digest, spec)
                 completed.add(future)
 
@@ -807,6 +870,7 @@ def run_adaptive(jobs: Sequence[tuple[Any, Mapping[str, Any]]], on_result: Resul
         try:
             for future in completed:
                 digest, spec = futures.pop(future)
+                shares.done(digest)
                 running = len(futures)  # never more than the threads at the last hand-over
                 if future.status != "finished":
                     book.failed(digest, _future_error(future), 0)

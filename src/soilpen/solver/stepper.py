@@ -14,8 +14,10 @@ solver keeps the last good state for output.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numba
@@ -422,7 +424,14 @@ class Solver:
     def row_blocks(self) -> int:
         """Blocks of rows the stage kernels cut the grid into this cycle, one per thread: 1
         means the serial copies of the kernels (kernels._serial_twin says why they exist),
-        with one numba thread or on a grid below PARALLEL_MIN_CELLS."""
+        with one numba thread or on a grid below PARALLEL_MIN_CELLS. Under
+        :func:`follow_thread_source` the thread count is first updated every
+        :data:`THREAD_POLL_CYCLES` cycles."""
+        source = getattr(_THREAD_SOURCE, "source", None)
+        if source is not None and self.cycle % THREAD_POLL_CYCLES == 0:
+            wanted = source()
+            if wanted is not None:
+                set_threads(max(1, int(wanted)))
         threads = numba.get_num_threads()
         return 1 if self.grid.n_cells < PARALLEL_MIN_CELLS else threads
 
@@ -679,6 +688,29 @@ class Solver:
             info = self.step(end_time_s - self.time_s)
             if on_cycle is not None:
                 on_cycle(self, info)
+
+
+#: Cycles between two questions of a solver to its thread source (:func:`follow_thread_source`).
+THREAD_POLL_CYCLES = 64
+
+#: The thread source of the solvers stepping in this thread (numba's thread count is a
+#: property of the calling thread, so only the thread that steps can change it).
+_THREAD_SOURCE = threading.local()
+
+
+@contextlib.contextmanager
+def follow_thread_source(source: Callable[[], int | None]) -> Iterator[None]:
+    """Within the block, a solver stepping in this thread asks ``source()`` every
+    :data:`THREAD_POLL_CYCLES` cycles how many numba threads to use (None: keep them) and
+    takes them from that cycle on. The runner's elastic threads (docs/runner.md, "Threads of a
+    run") give a run more cores when the run beside it has finished. Results do not depend
+    on the thread count (tests/test_solver_blocks.py)."""
+    previous = getattr(_THREAD_SOURCE, "source", None)
+    _THREAD_SOURCE.source = source
+    try:
+        yield
+    finally:
+        _THREAD_SOURCE.source = previous
 
 
 def set_threads(threads: int | None) -> int:
