@@ -587,3 +587,17 @@ def test_adaptive_run_left_alone_is_told_to_take_every_core(tmp_path):
     assert seen["long"]["started_threads"] == cores // 2
     assert seen["long"]["file_threads"] == cores  # told before its 20 s were up
     assert not (RunCache(cache_dir).root / input_digest(long_run) / THREADS_FILE).exists()
+
+
+def test_batch_run_left_alone_is_told_to_take_every_core(tmp_path):
+    """The same in run_many: a batch of two, one short; the long one's threads file says
+    every core once the short one is handed back."""
+    cores = int(local_worker_env()["NUMBA_NUM_THREADS"])
+    if cores < 2:
+        pytest.skip("one core: nothing to share")
+    log, cache_dir = tmp_path / "log", tmp_path / "cache"
+    long_run, short_run = make_specs(log, [50, 100])
+    long_run["sleep_s"], short_run["sleep_s"] = 20.0, 0.1
+    res = run_many([long_run, short_run], waits_for_more_threads, cache_dir=cache_dir)
+    assert res[0]["started_threads"] == cores // 2
+    assert res[0]["file_threads"] == cores
