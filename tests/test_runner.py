@@ -367,7 +367,7 @@ def test_rich_progress_writes_done_over_total(tmp_path):
 
 # --------------------------------------------------------------------------- dask
 
-def test_local_cluster_one_numba_thread_per_worker(tmp_path):
+def test_local_cluster_gives_a_lone_run_every_core(tmp_path):
     log, cache_dir = tmp_path / "log", tmp_path / "cache"
     specs = make_specs(log, [450, 50, 300, 100], sleep_s=0.2)
     specs[2]["fail"] = True

@@ -115,7 +115,8 @@ def local_worker_env() -> dict[str, str]:
 
     Elastic: NUMBA_NUM_THREADS the cores, the OpenMP layer with passive waiting
     (``OMP_WAIT_POLICY=PASSIVE``: an idle thread sleeps instead of spinning), and each run
-    given ``cores // runs in flight`` threads when it starts (:func:`_execute`). An
+    given ``cores // runs in flight`` threads when it starts (:func:`_execute`) and whenever
+    the runs in flight change (:class:`_ThreadShares`, :data:`THREADS_FILE`). An
     identification's sequential searches leave one of two workers idle for a third of the time
     (docs/identification.md); a run alone then takes both cores, 1.78 times as fast, to the
     same bit (the solver's results do not depend on its thread count). Two runs of two threads
