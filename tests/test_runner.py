@@ -568,10 +568,12 @@ def test_adaptive_run_alone_takes_every_core_two_together_share_them(tmp_path):
         cores, max(1, cores // 2), max(1, cores // 2)]
 
 
-def test_adaptive_run_left_alone_is_told_to_take_every_core(tmp_path):
+@pytest.mark.parametrize("caller", ["run_adaptive", "run_many"])
+def test_run_left_alone_is_told_to_take_every_core(tmp_path, caller):
     """Two runs start together (a share of the cores each); when the short one is handed
     back the long one's threads file says every core, which its solver follows mid-run
-    (stepper.follow_thread_source); the file is gone once the run is handed back."""
+    (stepper.follow_thread_source); the file is gone once the run is handed back. The same
+    through run_adaptive and through a run_many batch."""
     from soilpen.identify.runner import THREADS_FILE
 
     cores = int(local_worker_env()["NUMBA_NUM_THREADS"])
@@ -580,24 +582,15 @@ def test_adaptive_run_left_alone_is_told_to_take_every_core(tmp_path):
     log, cache_dir = tmp_path / "log", tmp_path / "cache"
     long_run, short_run = make_specs(log, [50, 100])
     long_run["sleep_s"], short_run["sleep_s"] = 20.0, 0.1
-    seen = {}
-    run_adaptive([("long", long_run), ("short", short_run)],
-                 lambda tag, r: seen.update({tag: r}) or [], waits_for_more_threads,
-                 cache_dir=cache_dir, n_workers=2)
-    assert seen["long"]["started_threads"] == cores // 2
-    assert seen["long"]["file_threads"] == cores  # told before its 20 s were up
+    if caller == "run_adaptive":
+        seen = {}
+        run_adaptive([("long", long_run), ("short", short_run)],
+                     lambda tag, r: seen.update({tag: r}) or [], waits_for_more_threads,
+                     cache_dir=cache_dir, n_workers=2)
+        long_result = seen["long"]
+    else:
+        long_result = run_many([long_run, short_run], waits_for_more_threads,
+                               cache_dir=cache_dir)[0]
+    assert long_result["started_threads"] == cores // 2
+    assert long_result["file_threads"] == cores  # told before its 20 s were up
     assert not (RunCache(cache_dir).root / input_digest(long_run) / THREADS_FILE).exists()
-
-
-def test_batch_run_left_alone_is_told_to_take_every_core(tmp_path):
-    """The same in run_many: a batch of two, one short; the long one's threads file says
-    every core once the short one is handed back."""
-    cores = int(local_worker_env()["NUMBA_NUM_THREADS"])
-    if cores < 2:
-        pytest.skip("one core: nothing to share")
-    log, cache_dir = tmp_path / "log", tmp_path / "cache"
-    long_run, short_run = make_specs(log, [50, 100])
-    long_run["sleep_s"], short_run["sleep_s"] = 20.0, 0.1
-    res = run_many([long_run, short_run], waits_for_more_threads, cache_dir=cache_dir)
-    assert res[0]["started_threads"] == cores // 2
-    assert res[0]["file_threads"] == cores
