@@ -130,3 +130,33 @@ def test_rows_cut_into_runs_give_what_each_cell_alone_gives(ni, nj):
     for got, want in zip(outs, nodes, strict=True):
         np.testing.assert_array_equal(got, want)
     assert np.all(np.isfinite(corner)) and np.any(corner != 0.0)
+
+
+def test_a_solver_takes_a_new_thread_count_within_the_poll_cycles(monkeypatch):
+    """Solver.row_blocks asks numba for its thread count every THREAD_POLL_CYCLES cycles (the
+    query takes a process lock): a numba.set_num_threads between cycles is followed from the
+    next cycle that is a multiple of the poll interval, not before, and not later."""
+    import numba
+
+    from soilpen.solver import stepper
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread here")
+    monkeypatch.setattr(stepper, "PARALLEL_MIN_CELLS", 0)
+    monkeypatch.setattr(stepper, "THREAD_POLL_CYCLES", 4)
+    settings = ReversedSettings(head="flat", velocity_m_s=200.0, cells_per_radius=4,
+                                diameter_m=0.02, container_diameter_m=0.06,
+                                container_length_m=0.03, final_depth_ratio=0.3)
+    numba.set_num_threads(2)
+    try:
+        run = ReversedRun(settings)
+        blocks = []
+        for cycle in range(10):
+            if cycle == 1:
+                numba.set_num_threads(1)
+            blocks.append(run.solver.row_blocks())
+            info = run.solver.step()
+            run.contact.tip_z_m += settings.velocity_m_s * info.dt_s
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert blocks == [2, 2, 2, 2, 1, 1, 1, 1, 1, 1]

@@ -151,3 +151,29 @@ def test_unknown_key_in_a_scenario_file_is_named(tmp_path):
         run_config_file(path, out)
     assert "scenario.toml" in str(info.value)
     assert not out.exists()  # nothing is half-written
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5, 17, 1000])
+def test_the_finders_of_a_bad_cell_and_node_give_the_first_one(n):
+    """kernels.first_bad and first_nonfinite count first (a vectorised pass) and search only
+    when the count is not zero; they must give the first flagged cell and the first node with
+    an infinite or NaN velocity component, or -1, as numpy's flatnonzero does."""
+    from soilpen.solver import kernels as kern
+
+    rng = np.random.default_rng(n)
+    flags = np.zeros(n, dtype=np.int8)
+    vr, vz = rng.normal(size=n), rng.normal(size=n)
+    assert kern.first_bad(flags) == -1 and kern.first_nonfinite(vr, vz) == -1
+    for trial in range(6):
+        picks = rng.choice(n, size=min(n, 1 + trial % 3), replace=False)
+        flags[:] = 0
+        flags[picks] = 1
+        assert kern.first_bad(flags) == np.flatnonzero(flags)[0]
+        vr, vz = rng.normal(size=n), rng.normal(size=n)
+        for k, value in zip(picks, (np.nan, np.inf, -np.inf), strict=False):
+            (vr if k % 2 else vz)[k] = value
+        expected = np.flatnonzero(~(np.isfinite(vr) & np.isfinite(vz)))[0]
+        assert kern.first_nonfinite(vr, vz) == expected
+    vr[:] = 1.0e308  # large but finite
+    vz[:] = -1.0e308
+    assert kern.first_nonfinite(vr, vz) == -1

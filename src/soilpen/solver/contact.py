@@ -66,6 +66,27 @@ def _axial_sums(normal_force, n_z, friction_z):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _edge_axial_force(active, normal_force, n_z, friction_z):
+    """Axial force of the last candidate in contact (per radian), 0 without contact: for
+    :meth:`RigidHeadContact.edge_force_N`, recorded every cycle (``np.flatnonzero`` cost
+    20 us a cycle there)."""
+    for k in range(active.shape[0] - 1, -1, -1):
+        if active[k] != 0:
+            return normal_force[k] * n_z[k] + friction_z[k]
+    return 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _to_head_frame(node_r, node_z, candidates, tip_z, r, z):
+    """The candidates' positions in the head's frame (tip at 0, body along +z), into ``r``
+    and ``z``: one compiled pass for the gathers and the shift of every cycle."""
+    for k in range(candidates.shape[0]):
+        nd = candidates[k]
+        r[k] = node_r[nd]
+        z[k] = tip_z - node_z[nd]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r, v_z, dt, mu,
                   vel_r, vel_z, force_r, force_z, active, normal_force, friction_r, friction_z):
     """Apply the rigid-head contact to the candidate ``nodes`` (after the boundary solve).
@@ -277,11 +298,8 @@ class RigidHeadContact:
     def prepare(self, node_r: np.ndarray, node_z: np.ndarray) -> None:
         """Gaps and normals of the candidates at the start of the cycle (positions x^n, head
         at its position at t^n); used by both stages of the cycle."""
-        c = self.candidates
         r, z, q_r, q_z = self._query
-        np.take(node_r, c, out=r)
-        np.take(node_z, c, out=z)
-        np.subtract(self.tip_z_m, z, out=z)  # the head's frame: tip at 0, body along +z
+        _to_head_frame(node_r, node_z, self.candidates, self.tip_z_m, r, z)
         self.head.closest_point_into(r, z, self._gap, q_r, q_z, self._n_r, self._n_z)
         np.negative(self._n_z, out=self._n_z)  # head frame z points against soil z
         # a new cycle (or a retry of a rejected one) starts with the predictor
@@ -366,12 +384,9 @@ class RigidHeadContact:
         that the flow wraps round the edge (docs/reversed.md, "Why the flat head's force
         rises"): its share of the force is the measure of that grid effect. 0 without contact.
         """
-        on = np.flatnonzero(self.active)
-        if on.size == 0:
-            return 0.0
-        k = int(on[-1])
         scale = 2.0 * math.pi if axisymmetric else 1.0
-        return scale * float(self.normal_force[k] * self._n_z[k] + self.friction_z[k])
+        return scale * _edge_axial_force(self.active, self.normal_force, self._n_z,
+                                         self.friction_z)
 
     def forces_N(self, axisymmetric: bool = True) -> dict[str, float]:
         """Axial force of the soil on the head [N] (positive: resisting the motion), and its

@@ -1041,7 +1041,17 @@ def _corner_c_dot(rp, zp, rn, zn, rv, zv, vr, vz):
 
 @numba.njit(cache=True, error_model="numpy")
 def first_bad(flags):
-    """Index of the first flagged entry, or -1."""
+    """Index of the first flagged entry, or -1.
+
+    First a count of the flags, which LLVM vectorises (an integer sum); the search, a loop
+    with an early exit that stays scalar, runs only when the count is not zero. The stepper
+    asks this after every stage, of arrays just evicted from the first two cache levels by
+    the stage's kernels: 13 us a cycle on the identification's m = 20 grid before."""
+    n = 0
+    for k in range(flags.shape[0]):
+        n += flags[k] != 0
+    if n == 0:
+        return -1
     for k in range(flags.shape[0]):
         if flags[k] != 0:
             return k
@@ -1050,7 +1060,13 @@ def first_bad(flags):
 
 @numba.njit(cache=True, error_model="numpy")
 def first_nonfinite(a, b):
-    """Index of the first node whose velocity is not finite, or -1."""
+    """Index of the first node whose velocity is not finite, or -1 (counted first, as in
+    :func:`first_bad`: ``abs(x) < inf`` is false exactly for infinities and NaN)."""
+    n = 0
+    for k in range(a.shape[0]):
+        n += (not (abs(a[k]) < np.inf)) | (not (abs(b[k]) < np.inf))
+    if n == 0:
+        return -1
     for k in range(a.shape[0]):
         if not (np.isfinite(a[k]) and np.isfinite(b[k])):
             return k

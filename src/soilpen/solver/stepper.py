@@ -342,6 +342,7 @@ class Solver:
         # (None and -1 before the first: the CFL step of the initial state is used)
         self._dt_est: float | None = None
         self._dt_est_cell = -1
+        self._threads: int | None = None  # numba's thread count, as row_blocks last asked
         self._blocks = self.row_blocks()
         # rezoning (ALE): the accepted rezones; the node kinds, the initial cell sizes, the
         # Winslow correction of the initial grid and the scratch are made at the first rezone
@@ -424,16 +425,21 @@ class Solver:
     def row_blocks(self) -> int:
         """Blocks of rows the stage kernels cut the grid into this cycle, one per thread: 1
         means the serial copies of the kernels (kernels._serial_twin says why they exist),
-        with one numba thread or on a grid below PARALLEL_MIN_CELLS. Under
-        :func:`follow_thread_source` the thread count is first updated every
-        :data:`THREAD_POLL_CYCLES` cycles."""
-        source = getattr(_THREAD_SOURCE, "source", None)
-        if source is not None and self.cycle % THREAD_POLL_CYCLES == 0:
-            wanted = source()
-            if wanted is not None:
-                set_threads(max(1, int(wanted)))
-        threads = numba.get_num_threads()
-        return 1 if self.grid.n_cells < PARALLEL_MIN_CELLS else threads
+        with one numba thread or on a grid below PARALLEL_MIN_CELLS.
+
+        The thread count is asked of numba every :data:`THREAD_POLL_CYCLES` cycles (first,
+        under :func:`follow_thread_source`, of the thread source), not every cycle:
+        ``numba.get_num_threads`` takes a process lock, 20-30 us, 1 % of a cycle of the
+        identification's m = 20 grid. A change of ``numba.set_num_threads`` between cycles
+        therefore takes effect within that many cycles; the results do not depend on it."""
+        if self._threads is None or self.cycle % THREAD_POLL_CYCLES == 0:
+            source = getattr(_THREAD_SOURCE, "source", None)
+            if source is not None:
+                wanted = source()
+                if wanted is not None:
+                    set_threads(max(1, int(wanted)))
+            self._threads = numba.get_num_threads()
+        return 1 if self.grid.n_cells < PARALLEL_MIN_CELLS else self._threads
 
     def _advance(self, dt, r_f, z_f, geo_f: Geometry, st_f: CellState, vel, out: CellState,
                  r_out, z_out, geo_out: Geometry) -> None:
