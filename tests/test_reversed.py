@@ -388,6 +388,31 @@ def test_a_run_follows_its_thread_source_mid_run_to_the_same_bits(tmp_path, monk
         np.testing.assert_array_equal(a[name].values, b[name].values)
 
 
+def test_the_recorded_values_are_those_of_the_single_queries():
+    """ReversedRun.recorded_values (one compiled call a cycle) gives, to the bit, what the
+    contact's, the run's and the solver's own queries give; its names are the history's."""
+    from soilpen.scenarios._time_step import TIME_STEP_HISTORY
+    from soilpen.scenarios.reversed import _HISTORY, RECORDED
+
+    assert set(_HISTORY) == {"depth_m", *RECORDED, *TIME_STEP_HISTORY}
+    run = ReversedRun(_settings(head="hemisphere", velocity_m_s=300.0))
+    for cycle in range(60):
+        _advance(run, 300.0)
+        if cycle % 20 != 19:
+            continue
+        f = run.contact.forces_N()
+        p_face, sn_face = run.face_pressure()
+        side, bottom = run.wall_forces_N()
+        e = run.solver.energies()
+        single = (f["force_N"], f["normal_force_N"], f["friction_force_N"], p_face, sn_face,
+                  float(np.count_nonzero(run.contact.active)), run.contact.edge_force_N(),
+                  side, bottom, e["kinetic_J"], e["internal_J"], e["boundary_work_J"])
+        values = run.recorded_values()
+        assert len(values) == len(RECORDED)
+        assert values == single
+    assert values[0] > 0.0 and values[5] > 0.0  # the head is in contact, pushing
+
+
 # --------------------------------------------------------------------------- scenario registry
 
 def test_reversed_is_a_registered_scenario():

@@ -50,7 +50,8 @@ from soilpen.scenarios._time_step import (
 from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
-from soilpen.solver.contact import RigidHeadContact
+from soilpen.solver.contact import RigidHeadContact, _axial_sums, _edge_axial_force
+from soilpen.solver.kernels import energies, sums_at
 from soilpen.solver.mesh import penetration_grid
 from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
 
@@ -206,8 +207,8 @@ class ReversedRun:
         self.container_length_m = float(g.node_z_m[-1])
         self.cell_size_m = h
         bc = Boundary.free(g.n_nodes)
-        self.side_nodes = g.boundary_nodes("r_max")
-        self.bottom_nodes = g.boundary_nodes("z_max")
+        self.side_nodes = np.ascontiguousarray(g.boundary_nodes("r_max"), dtype=np.int64)
+        self.bottom_nodes = np.ascontiguousarray(g.boundary_nodes("z_max"), dtype=np.int64)
         bc.slip(g.boundary_nodes("r_min"), (1.0, 0.0), 0.0)  # symmetry axis
         bc.slip(self.side_nodes, (1.0, 0.0), 0.0)  # container side wall, slip
         bc.slip(self.bottom_nodes, (0.0, 1.0), 0.0)  # container bottom
@@ -243,6 +244,26 @@ class ReversedRun:
         fr, _ = self.solver.total_force(self.side_nodes)
         _, fz = self.solver.total_force(self.bottom_nodes)
         return -fr, -fz
+
+    def recorded_values(self) -> tuple[float, ...]:
+        """The state's entries of a history row, :data:`RECORDED` (names and order): the
+        head's forces, the face's means, the contact nodes and the edge force, the wall
+        forces, the soil's energies. One compiled call (:func:`_record_sums`) instead of one
+        per quantity: the history is recorded every cycle, and after the stage kernels each
+        call into Python and numba finds its code and data out of cache (live, 10-40 us a
+        call where the same call in a loop takes 1-4)."""
+        c = self.contact
+        s = self.solver
+        st = s.cells
+        normal, friction, p_face, sn_face, side_r, bottom_z, ke, ie, n_on, edge = _record_sums(
+            c.active, s.nodes.r, c.candidates, st.p, c.normal_force, c._n_z, c.friction_z,
+            s.nodes.force_r, s.nodes.force_z, self.side_nodes, self.bottom_nodes, s.mass,
+            st.u_r, st.u_z, st.e_int, st.w_plastic)
+        # the same products as RigidHeadContact.forces_N, wall_forces_N and Solver.energies
+        scale = 2.0 * math.pi
+        return (scale * (normal + friction), scale * normal, scale * friction, p_face, sn_face,
+                float(n_on), scale * edge, -(scale * side_r), -(scale * bottom_z), scale * ke,
+                scale * ie, scale * s.boundary_work_J)
 
     def snapshot(self, path: Path) -> None:
         from soilpen.scenarios._snapshot import write_state_snapshot
@@ -281,6 +302,29 @@ def _face_means(active, node_r, candidates, p, normal_force, n_z):
     normal *= 2.0 * np.pi
     return p_sum / area, (normal / contact_area if contact_area > 0.0 else 0.0)
 
+
+@numba.njit(cache=True, error_model="numpy")
+def _record_sums(active, node_r, candidates, p, normal_force, n_z, friction_z, force_r, force_z,
+                 side_nodes, bottom_nodes, mass, u_r, u_z, e_int, w_plastic):
+    """:meth:`ReversedRun.recorded_values` before the scale of the full circumference: the
+    compiled helpers of each quantity (the contact's sums and edge force, the face means, the
+    wall sums, the energies) called in one compiled function."""
+    normal, friction = _axial_sums(normal_force, n_z, friction_z)
+    p_face, sn_face = _face_means(active, node_r, candidates, p, normal_force, n_z)
+    side_r, _ = sums_at(force_r, force_z, side_nodes)
+    _, bottom_z = sums_at(force_r, force_z, bottom_nodes)
+    ke, ie, _ = energies(mass, u_r, u_z, e_int, w_plastic)
+    n_on = 0
+    for k in range(active.shape[0]):
+        n_on += active[k] != 0
+    edge = _edge_axial_force(active, normal_force, n_z, friction_z)
+    return normal, friction, p_face, sn_face, side_r, bottom_z, ke, ie, n_on, edge
+
+
+#: The history columns :meth:`ReversedRun.recorded_values` gives, in its order.
+RECORDED = ("force_N", "normal_force_N", "friction_force_N", "face_pressure_Pa",
+            "face_normal_stress_Pa", "contact_nodes", "edge_force_N", "side_wall_force_N",
+            "bottom_wall_force_N", "kinetic_J", "internal_J", "boundary_work_J")
 
 _HISTORY = {
     "depth_m": ("m", "depth of the tip below the initial soil surface"),
@@ -331,27 +375,18 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
     snapshots = sorted(settings.snapshot_depth_ratios)
     snap_paths: list[str] = []
 
+    columns = [series[k] for k in RECORDED]
+    side_column = RECORDED.index("side_wall_force_N")
+
     def record() -> None:
-        f = run.contact.forces_N()
-        p_face, sn_face = run.face_pressure()
-        side, bottom = run.wall_forces_N()
-        e = s.energies()
+        values = run.recorded_values()
         series["time_s"].append(s.time_s)
         series["depth_m"].append(run.depth_m)
-        series["force_N"].append(f["force_N"])
-        series["normal_force_N"].append(f["normal_force_N"])
-        series["friction_force_N"].append(f["friction_force_N"])
-        series["face_pressure_Pa"].append(p_face)
-        series["face_normal_stress_Pa"].append(sn_face)
-        series["contact_nodes"].append(float(np.count_nonzero(run.contact.active)))
-        series["edge_force_N"].append(run.contact.edge_force_N())
-        series["side_wall_force_N"].append(side)
-        series["bottom_wall_force_N"].append(bottom)
-        series["kinetic_J"].append(e["kinetic_J"])
-        series["internal_J"].append(e["internal_J"])
-        series["boundary_work_J"].append(e["boundary_work_J"])
+        for column, value in zip(columns, values, strict=True):
+            column.append(value)
         record_time_step(series, s, run.grid)
-        peak[0] = max(peak[0], f["force_N"])
+        force, side, bottom = values[0], values[side_column], values[side_column + 1]
+        peak[0] = max(peak[0], force)
         if (math.isinf(wall_hit_time[0]) and peak[0] > 0.0
                 and max(side, bottom) > settings.wall_force_threshold * peak[0]):
             wall_hit_time[0] = s.time_s
