@@ -260,7 +260,7 @@ class ReversedRun:
             s.nodes.force_r, s.nodes.force_z, self.side_nodes, self.bottom_nodes, s.mass,
             st.u_r, st.u_z, st.e_int, st.w_plastic)
         # the same products as RigidHeadContact.forces_N, wall_forces_N and Solver.energies
-        scale = 2.0 * math.pi
+        scale = 2.0 * math.pi if s.axisymmetric else 1.0
         return (scale * (normal + friction), scale * normal, scale * friction, p_face, sn_face,
                 float(n_on), scale * edge, -(scale * side_r), -(scale * bottom_z), scale * ke,
                 scale * ie, scale * s.boundary_work_J)
