@@ -71,9 +71,12 @@ def runs(tmp_path_factory):
     return out
 
 
-def test_energy_balance_frictionless():
-    """Body kinetic energy lost = work on the soil (= soil kinetic + internal energy)."""
-    r = inertia(0.1, friction=0.0, final_depth_ratio=0.5)
+@pytest.mark.parametrize("time_integration", ["midpoint", "hancock"])
+def test_energy_balance_frictionless(time_integration):
+    """Body kinetic energy lost = work on the soil (= soil kinetic + internal energy), with
+    the midpoint cycle and with the one-step cycle (the body at V^n - (dt/2) F^{n-1/2} / m
+    during its one solve)."""
+    r = inertia(0.1, friction=0.0, final_depth_ratio=0.5, time_integration=time_integration)
     assert r["stopped_reason"] == "max_depth"
     ke0 = r["initial_kinetic_energy_J"]
     lost = ke0 - r["body_kinetic_energy_J"]
@@ -82,6 +85,34 @@ def test_energy_balance_frictionless():
     # the head's work along the body's path is the kinetic energy lost, to second order in dt
     assert abs(r["body_work_error_relative"]) < 1e-5
     assert r["energy_balance_relative"] == pytest.approx((lost - r["soil_work_J"]) / ke0)
+
+
+def test_one_step_body_slows_down_as_the_midpoint_body(tmp_path):
+    """The one-step cycle's body of finite mass against the midpoint cycle's on the same grid:
+    the velocity and force histories agree (the cycles differ by their time steps and
+    round-off, not by their physics), and V^{n+1} = V^n - dt F^{n+1/2} / m holds for the
+    recorded force of every cycle as with the midpoint cycle."""
+    m = 0.15
+    paths = {}
+    for cycle in ("midpoint", "hancock"):
+        paths[cycle] = tmp_path / cycle
+        inertia(m, paths[cycle], time_integration=cycle)
+    one, mid = (read_history(paths[k] / "history.nc") for k in ("hancock", "midpoint"))
+    assert read_summary(paths["hancock"])["inputs"]["settings"]["time_integration"] == "hancock"
+    v, f, t = one["velocity_m_s"].values, one["force_N"].values, one["time_s"].values
+    assert v[-1] == pytest.approx(V0 - np.sum(np.diff(t) * f[1:]) / m, rel=1e-9)
+    assert V0 - v[-1] > 0.1 * V0  # the body did slow down
+    # the entry transients differ (the one-step cycle's entry peaks are not the midpoint
+    # cycle's: docs/solver.md; here 4-8 % apart up to H/d 0.4 on m = 4); after it the forces
+    # agree to 2 % (m = 4, 2026-12-21), the velocities, which integrate them, to 0.2 %
+    depth = np.linspace(0.2, 1.2, 11) * D
+    for key, start, rel in (("velocity_m_s", 0.2, 0.005), ("force_N", 0.5, 0.03)):
+        sel = depth >= start * D
+        a = np.interp(depth[sel], one["depth_m"].values, one[key].values)
+        b = np.interp(depth[sel], mid["depth_m"].values, mid[key].values)
+        np.testing.assert_allclose(a, b, rtol=rel, err_msg=key)
+    assert window_mean(paths["hancock"], "force_N") == pytest.approx(
+        window_mean(paths["midpoint"], "force_N"), rel=0.02)
 
 
 def test_friction_dissipates_at_the_interface():
@@ -246,15 +277,17 @@ def test_cli_penetrate_writes_results(tmp_path):
     res = json.loads((out / "summary.json").read_text())["results"]
     assert res["stopped_reason"] == "max_depth"
     assert res["depth_ratio"] >= 0.2
-    # --grading reaches the settings (inputs.json) and the grid (fewer cells)
+    # --grading and --time-integration reach the settings (inputs.json), the grading the grid
+    # (fewer cells)
     graded = tmp_path / "graded"
     result = CliRunner().invoke(app, ["penetrate", "--head", "hemisphere", "--velocity", "250",
                                       "--mass", "0.1", "--diameter", "0.02",
                                       "--cells-per-radius", "2", "--final-depth", "0.2",
                                       "--domain-radius", "4", "--grading", "1.2",
-                                      "--out", str(graded)])
+                                      "--time-integration", "hancock", "--out", str(graded)])
     assert result.exit_code == 0, result.output
-    assert json.loads((graded / "inputs.json").read_text())["inputs"]["settings"]["grading"] == 1.2
+    settings = json.loads((graded / "inputs.json").read_text())["inputs"]["settings"]
+    assert settings["grading"] == 1.2 and settings["time_integration"] == "hancock"
     uniform_cells = (4 * 0.02 / 0.005) * ((0.2 + 3.0) * 0.02 / 0.005)
     assert json.loads((graded / "summary.json").read_text())["results"]["cells"] < uniform_cells
 

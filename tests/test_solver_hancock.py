@@ -9,7 +9,8 @@ docs/solver.md "The one-step cycle").
 * the reversed experiment: the flat head's force over a fixed window and its entry peak against
   the midpoint cycle's, and the cost: one node solve a cycle instead of two;
 * blocks: any number of row blocks gives the same state to the bit;
-* bad input: a Courant number above the cycle's limit, an unknown cycle, a body of finite mass.
+* bad input: a Courant number above the cycle's limit, an unknown cycle; a body of finite
+  mass takes the cycle as one stage.
 """
 
 from __future__ import annotations
@@ -247,12 +248,34 @@ def test_a_uniform_state_at_rest_stays_at_rest():
     assert np.min(a[37][: run.grid.ni]) < -0.1  # the surface does move (towards -z)
 
 
-def test_a_body_of_finite_mass_needs_the_midpoint_cycle():
+def test_a_body_of_finite_mass_takes_the_one_step_cycle_as_one_stage():
+    """After anticipate() (the one-step cycle) a body of finite mass moves at
+    V^n - (dt/2) F^{n-1/2} / m, the axial force of the last accepted cycle (none before the
+    first), one apply() completes the cycle for advance_body, and a second one is refused."""
     from soilpen.heads import make_head
 
     contact = RigidHeadContact(head=make_head("flat", 0.02), candidates=np.arange(3),
                                on_axis=np.array([True, False, False]), friction=0.3,
-                               mass_kg=0.1)
-    with pytest.raises(SimulationError, match="midpoint"):
-        contact.anticipate(1e-7, (np.zeros(3), np.zeros(3)))
+                               mass_kg=0.1, velocity_m_s=100.0)
+    zeros = [np.zeros(3) for _ in range(5)]
+    node_r, node_z = np.array([0.0, 0.005, 0.01]), np.zeros(3)
+    dt = 1.0e-7
+    contact.prepare(node_r, node_z)
+    contact.anticipate(dt, (np.zeros(3), np.zeros(3)))
+    assert contact.stage_velocity_m_s(dt) == 100.0  # no force yet
+    contact.apply(dt, zeros, (np.zeros(3), np.zeros(3)), (np.zeros(3), np.zeros(3)))
+    with pytest.raises(SimulationError, match="more stages"):
+        contact.apply(dt, zeros, (np.zeros(3), np.zeros(3)), (np.zeros(3), np.zeros(3)))
+    contact._force_corrector_N = 2.0e4  # as if the solve had pushed on the head
+    v1, tip = contact.advance_body(dt)
+    assert v1 == pytest.approx(100.0 - dt * 2.0e4 / 0.1, rel=1e-15)
+    assert tip == pytest.approx(dt * 100.0, rel=1e-15)
+    # the next cycle's single stage takes that force: V^n - (dt/2) F^{n-1/2} / m
+    contact.prepare(node_r, node_z)
+    contact.anticipate(dt, (np.zeros(3), np.zeros(3)))
+    assert contact.stage_velocity_m_s(dt) == pytest.approx(v1 - 0.5 * dt * 2.0e4 / 0.1,
+                                                           rel=1e-15)
+    # the midpoint cycle (no anticipate) keeps its two stages: predictor at V^n
+    contact.prepare(node_r, node_z)
+    assert contact.stage_velocity_m_s(0.5 * dt) == v1
     assert math.isfinite(contact.velocity_m_s)

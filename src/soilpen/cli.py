@@ -682,6 +682,7 @@ def penetrate_cmd(
     snapshots: _SnapshotsOpt = None,
     threads: _ThreadsOpt = None,
     cfl: _CflOpt = None,
+    time_integration: _TimeIntegrationOpt = None,
     grading: _GradingOpt = None,
     rezone_every: _RezoneOpt = None,
     min_dt_ratio: _MinDtOpt = None,
@@ -699,8 +700,8 @@ def penetrate_cmd(
                        friction=friction, soil=soil, yield_form=yield_form,
                        domain_radius_ratio=domain_radius, domain_depth_ratio=domain_depth,
                        final_depth_ratio=final_depth, stop_velocity_ratio=stop_velocity,
-                       threads=threads, cfl=cfl, grading=grading, rezone_every=rezone_every,
-                       min_dt_ratio=min_dt_ratio)
+                       threads=threads, cfl=cfl, time_integration=time_integration,
+                       grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         if snapshots is not None:
             given["snapshot_depth_ratios"] = _parse_ratios(snapshots, "--snapshots")
         settings = _make_settings(settings_cls, given)

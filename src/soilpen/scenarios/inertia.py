@@ -4,11 +4,14 @@ section 2, Figs. 6 and 8; DESIGN section 3).
 A rigid body of mass m with a head of diameter d hits the free surface of soil at rest with the
 impact velocity V0 and slows down under the resistance of the soil, ``m dV/dt = -F`` (F the
 axial force of the soil on the head, positive resisting). The body's motion is integrated in
-step with the solver's midpoint cycle (:class:`soilpen.solver.contact.RigidHeadContact` with
-``mass_kg``): the predictor moves the head at ``V^n``, the corrector at
-``V^{n+1/2} = V^n - (dt/2) F^n / m``, and after the cycle ``V^{n+1} = V^n - dt F^{n+1/2} / m``,
-``tip += dt V^{n+1/2}``; the kinetic energy the body loses is then the work of the head on the
-soil up to a second-order term per cycle (checked in the tests).
+step with the solver's cycle (:class:`soilpen.solver.contact.RigidHeadContact` with
+``mass_kg``). With the midpoint cycle (the default) the predictor moves the head at ``V^n``,
+the corrector at ``V^{n+1/2} = V^n - (dt/2) F^n / m``; with the one-step cycle
+(``time_integration = "hancock"``) the one node solve moves it at
+``V^{n+1/2} = V^n - (dt/2) F^{n-1/2} / m``, the force of the cycle before. After either,
+``V^{n+1} = V^n - dt F^{n+1/2} / m`` and ``tip += dt V^{n+1/2}``; the kinetic energy the body
+loses is then the work of the head on the soil up to a second-order term per cycle (checked
+in the tests, for both cycles).
 
 The soil half-space is the sibling of the reversed experiment's container
 (:mod:`soilpen.scenarios.reversed`): the same square cells R/m, free top surface, symmetry
@@ -143,6 +146,11 @@ class InertiaSettings(RezoneOptions):
         The run ends (``"time_step_collapse"``) when an accepted time step is shorter than
         this fraction of the CFL step of the undeformed grid, in [0, 1); 0 never.
     cfl, second_order, threads, max_cycles : numerics.
+    time_integration : "midpoint" or "hancock"
+        The solver's cycle (:class:`soilpen.solver.stepper.Numerics`): the midpoint
+        predictor-corrector (default), or the one-step cycle, one node solve a cycle, during
+        which the body moves at ``V^n - (dt/2) F^{n-1/2} / m`` (the force of the cycle before;
+        :mod:`soilpen.solver.contact`; docs/inertia.md, "The one-step cycle").
     """
 
     head: Literal["flat", "hemisphere", "cone", "ogive"] = "hemisphere"
@@ -158,7 +166,7 @@ class InertiaSettings(RezoneOptions):
     cells_per_radius: int = Field(default=20, ge=2, le=400)
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
-    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading",
+    omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "time_integration",
                                                       *RezoneOptions.omitted_at_default)
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
@@ -172,6 +180,7 @@ class InertiaSettings(RezoneOptions):
     snapshot_depth_ratios: tuple[float, ...] = ()
     cfl: float = Field(default=0.4, gt=0.0, le=1.0)
     second_order: bool = True
+    time_integration: Literal["midpoint", "hancock"] = "midpoint"
     threads: int | None = Field(default=None, ge=1)
     max_cycles: int = Field(default=2_000_000, ge=1)
     min_dt_ratio: float = Field(default=0.01, ge=0.0, lt=1.0)
@@ -258,6 +267,7 @@ class InertiaRun:
                              boundary=bc, axisymmetric=True,
                              numerics=Numerics(cfl=settings.cfl,
                                                second_order=settings.second_order,
+                                               time_integration=settings.time_integration,
                                                **settings.rezone_numerics()),
                              contacts=[self.contact])
 

@@ -36,8 +36,18 @@ The soil nodes in contact move at ``V^{n+1/2}`` during the corrector, the very v
 body moves at, and the force they feel is ``F^{n+1/2}``: the work of the head on the soil over
 the cycle is ``dt F^{n+1/2} V^{n+1/2}`` and the kinetic energy the body loses is
 ``dt F^{n+1/2} (V^n + V^{n+1}) / 2``; they differ by ``dt^2 F^{n+1/2} (F^{n+1/2} - F^n) / (2m)``,
-second order per cycle. With ``mass_kg = None`` (the default) the head moves at the prescribed
-``velocity_m_s`` in both stages: the reversed experiment, unchanged.
+second order per cycle.
+
+The solver's one-step cycle (``time_integration = "hancock"``) solves the nodes once, at
+t^{n+1/2}: :meth:`RigidHeadContact.anticipate` then marks the cycle as one stage, the head
+moves at ``V^{n+1/2} = V^n - (dt/2) F^{n-1/2} / m`` with the force of the last accepted cycle
+(0 before the first: the leapfrog's lagged force, the one force this cycle has before its
+solve), the single ``apply`` gives ``F^{n+1/2}``, and :meth:`advance_body` is the same update.
+Work and kinetic energy then differ by ``dt^2 F^{n+1/2} (F^{n+1/2} - F^{n-1/2}) / (2m)``,
+second order per cycle as well.
+
+With ``mass_kg = None`` (the default) the head moves at the prescribed ``velocity_m_s`` in
+every stage: the reversed experiment, unchanged.
 """
 
 from __future__ import annotations
@@ -294,6 +304,10 @@ class RigidHeadContact:
         self._velocity_half_m_s = self.velocity_m_s
         self._predictor_dt_s = 0.0
         self.head_work_J = 0.0
+        # the one-step cycle (anticipate() since prepare()): one stage, the head at
+        # V^n - (dt/2) F^{n-1/2} / m with the axial force of the last accepted cycle
+        self._one_step = False
+        self._force_last_N = 0.0
 
     def prepare(self, node_r: np.ndarray, node_z: np.ndarray) -> None:
         """Gaps and normals of the candidates at the start of the cycle (positions x^n, head
@@ -304,15 +318,21 @@ class RigidHeadContact:
         np.negative(self._n_z, out=self._n_z)  # head frame z points against soil z
         # a new cycle (or a retry of a rejected one) starts with the predictor
         self._stage = 0
+        self._one_step = False
 
     def stage_velocity_m_s(self, stage_dt: float) -> float:
         """Head velocity [m/s] for the next stage of length ``stage_dt`` [s].
 
         Prescribed velocity: ``velocity_m_s`` in both stages. Body of finite mass: ``V^n`` in
         the predictor and ``V^{n+1/2} = V^n - dt_p F^n / m`` in the corrector, with ``dt_p``
-        the predictor's stage length (dt/2) and ``F^n`` its axial force.
+        the predictor's stage length (dt/2) and ``F^n`` its axial force; in the one-step
+        cycle's single stage (``stage_dt`` = dt), ``V^n - (dt/2) F^{n-1/2} / m``.
         """
-        if self.mass_kg is None or self._stage == 0:
+        if self.mass_kg is None:
+            return self.velocity_m_s
+        if self._one_step:
+            return self.velocity_m_s - 0.5 * stage_dt * self._force_last_N / self.mass_kg
+        if self._stage == 0:
             return self.velocity_m_s
         return (self.velocity_m_s
                 - self._predictor_dt_s * self._force_predictor_N / self.mass_kg)
@@ -321,19 +341,18 @@ class RigidHeadContact:
         """Give the candidates that would reach the head within ``stage_dt`` the normal
         velocity the contact will impose and the head's tangential velocity
         (:func:`contact_anticipate`; in place, on an estimate of the node velocities). After
-        :meth:`prepare`; prescribed velocity only."""
-        if self.mass_kg is not None:
-            raise SimulationError("rigid-head contact: a body of finite mass needs the midpoint "
-                                  "cycle (time_integration = 'midpoint')")
+        :meth:`prepare`; the one-step cycle's call, which makes the cycle one stage (a body of
+        finite mass: module docstring)."""
+        self._one_step = True
         contact_anticipate(self.candidates, self.on_axis, self._gap, self._n_r, self._n_z, 0.0,
                            self.stage_velocity_m_s(stage_dt), stage_dt, vel[0], vel[1])
 
     def apply(self, stage_dt: float, msys: list[np.ndarray], vel: tuple[np.ndarray, ...],
               force: tuple[np.ndarray, ...]) -> None:
         """Constrain the candidates for one stage of length ``stage_dt``."""
-        if self.mass_kg is not None and self._stage > 1:
-            raise SimulationError("rigid-head contact: more than two stages after prepare(); "
-                                  "a body of finite mass needs the predictor-corrector cycle")
+        if self.mass_kg is not None and self._stage > (0 if self._one_step else 1):
+            raise SimulationError("rigid-head contact: more stages after prepare() than the "
+                                  "cycle has (two, or one after anticipate())")
         v_head = self.stage_velocity_m_s(stage_dt)
         m_rr, m_rz, m_zz, b_r, b_z = msys
         contact_solve(self.candidates, self.on_axis, m_rr, m_rz, m_zz, b_r, b_z, self._gap,
@@ -343,6 +362,11 @@ class RigidHeadContact:
         if self.mass_kg is None:
             return
         f_axial = self.forces_N(self.axisymmetric)["force_N"]
+        if self._one_step:
+            self._force_corrector_N = f_axial
+            self._velocity_half_m_s = v_head
+            self._stage = 2  # the cycle's one stage is its corrector: advance_body may follow
+            return
         if self._stage == 0:
             self._force_predictor_N = f_axial
             self._predictor_dt_s = stage_dt
@@ -366,13 +390,15 @@ class RigidHeadContact:
         if self.mass_kg is None:
             raise SimulationError("advance_body: the head has no mass (prescribed velocity)")
         if self._stage != 2:
-            raise SimulationError(f"advance_body: expected a full predictor-corrector cycle "
-                                  f"since prepare(), got {self._stage} stage(s)")
+            raise SimulationError(f"advance_body: expected a whole cycle since prepare() (the "
+                                  f"predictor and the corrector, or the one-step cycle's stage), "
+                                  f"got {self._stage} stage(s)")
         f_half = self._force_corrector_N
         v_half = self._velocity_half_m_s
         self.head_work_J += dt * f_half * v_half
         self.tip_z_m += dt * v_half
         self.velocity_m_s -= dt * f_half / self.mass_kg
+        self._force_last_N = f_half
         self._stage = 0
         return self.velocity_m_s, self.tip_z_m
 

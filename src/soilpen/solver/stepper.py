@@ -87,8 +87,8 @@ class Numerics:
         ``"midpoint"`` (default): the predictor-corrector cycle, two node solves a cycle.
         ``"hancock"``: the one-step cycle, whose half-step state comes from each cell's own
         slopes (:mod:`soilpen.solver.hancock`, MUSCL-Hancock) and which solves the nodes once.
-        Not available with a head of finite mass (its two-stage coupling needs the midpoint
-        cycle).
+        A head of finite mass then moves at ``V^n - (dt/2) F^{n-1/2} / m`` during the one
+        solve (:mod:`soilpen.solver.contact`).
     """
 
     cfl: float = 0.4
