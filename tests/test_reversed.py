@@ -391,8 +391,9 @@ def test_a_run_follows_its_thread_source_mid_run_to_the_same_bits(tmp_path, monk
 def test_the_recorded_values_are_those_of_the_single_queries():
     """ReversedRun.recorded_values (one compiled call a cycle) gives, to the bit, what the
     contact's, the run's and the solver's own queries give; its names are the history's."""
+    from soilpen.scenarios._record import RECORDED
     from soilpen.scenarios._time_step import TIME_STEP_HISTORY
-    from soilpen.scenarios.reversed import _HISTORY, RECORDED
+    from soilpen.scenarios.reversed import _HISTORY
 
     assert set(_HISTORY) == {"depth_m", *RECORDED, *TIME_STEP_HISTORY}
     run = ReversedRun(_settings(head="hemisphere", velocity_m_s=300.0))

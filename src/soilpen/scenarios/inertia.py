@@ -65,6 +65,7 @@ from soilpen.analysis.forces import PAPER_SOUND_SPEED_M_S, peak_force
 from soilpen.errors import ConfigError, MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
 from soilpen.scenarios._interrupt import cycle_interrupt, interruption
+from soilpen.scenarios._record import contact_record_values
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -249,8 +250,8 @@ class InertiaRun:
         self.domain_depth_m = float(g.node_z_m[-1])
         self.cell_size_m = h
         bc = Boundary.free(g.n_nodes)
-        self.side_nodes = g.boundary_nodes("r_max")
-        self.bottom_nodes = g.boundary_nodes("z_max")
+        self.side_nodes = np.ascontiguousarray(g.boundary_nodes("r_max"), dtype=np.int64)
+        self.bottom_nodes = np.ascontiguousarray(g.boundary_nodes("z_max"), dtype=np.int64)
         bc.slip(g.boundary_nodes("r_min"), (1.0, 0.0), 0.0)  # symmetry axis
         # far boundaries: rigid slip walls, far enough that reflections come late (reported)
         bc.slip(self.side_nodes, (1.0, 0.0), 0.0)
@@ -450,38 +451,38 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
     snapshots = sorted(settings.snapshot_depth_ratios)
     snap_paths: list[str] = []
 
-    def record(force: dict[str, float]) -> None:
-        side, bottom = run.wall_forces_N()
-        e = s.energies()
+    def record() -> None:
+        (force, normal, friction, _, _, contact_nodes, edge, side, bottom, soil_ke, soil_ie,
+         soil_work) = contact_record_values(c, s, run.side_nodes, run.bottom_nodes)
         v = run.velocity_m_s
         ke = 0.5 * m * v * v
         series["time_s"].append(s.time_s)
         series["depth_m"].append(run.depth_m)
         series["velocity_m_s"].append(v)
-        series["deceleration_m_s2"].append(force["force_N"] / m)
-        series["force_N"].append(force["force_N"])
-        series["normal_force_N"].append(force["normal_force_N"])
-        series["friction_force_N"].append(force["friction_force_N"])
-        series["force_normalized"].append(force["force_N"] / (rho0 * v * PAPER_SOUND_SPEED_M_S
-                                                              * area) if v > 0 else math.nan)
-        series["contact_nodes"].append(float(np.count_nonzero(c.active)))
-        series["edge_force_N"].append(c.edge_force_N())
+        series["deceleration_m_s2"].append(force / m)
+        series["force_N"].append(force)
+        series["normal_force_N"].append(normal)
+        series["friction_force_N"].append(friction)
+        series["force_normalized"].append(force / (rho0 * v * PAPER_SOUND_SPEED_M_S * area)
+                                          if v > 0 else math.nan)
+        series["contact_nodes"].append(contact_nodes)
+        series["edge_force_N"].append(edge)
         series["side_wall_force_N"].append(side)
         series["bottom_wall_force_N"].append(bottom)
         series["body_kinetic_J"].append(ke)
         series["head_work_J"].append(c.head_work_J)
-        series["soil_work_J"].append(e["boundary_work_J"])
-        series["soil_kinetic_J"].append(e["kinetic_J"])
-        series["soil_internal_J"].append(e["internal_J"])
-        series["energy_balance_J"].append(ke0 - ke - e["boundary_work_J"])
+        series["soil_work_J"].append(soil_work)
+        series["soil_kinetic_J"].append(soil_ke)
+        series["soil_internal_J"].append(soil_ie)
+        series["energy_balance_J"].append(ke0 - ke - soil_work)
         record_time_step(series, s, run.grid)
-        peak[0] = max(peak[0], force["force_N"])
+        peak[0] = max(peak[0], force)
         if (math.isinf(wall_hit[0]) and peak[0] > 0.0
                 and max(side, bottom) > settings.wall_force_threshold * peak[0]):
             wall_hit[0] = s.time_s
             wall_hit[1] = run.depth_m
 
-    record({"force_N": 0.0, "normal_force_N": 0.0, "friction_force_N": 0.0})
+    record()  # the initial state: no contact force yet
     dt_floor = settings.min_dt_ratio * s.stable_dt()
     collapse: dict[str, Any] | None = None
     wall0 = time.perf_counter()
@@ -511,7 +512,7 @@ def run_inertia(settings: InertiaSettings, out_dir: str | Path | None = None,
                 dt_max = end_time - s.time_s
                 info = s.step(dt_max)
                 c.advance_body(info.dt_s)
-                record(c.forces_N())
+                record()
                 if info.dt_s < dt_floor and info.dt_s < dt_max * (1.0 - 1e-9):
                     reason = "time_step_collapse"
                     cell = s.time_step_limit()[1]

@@ -27,7 +27,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-import numba
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
@@ -41,6 +40,7 @@ from soilpen.analysis.forces import (
 from soilpen.errors import MeshFailureError, RunInterruptedError, SimulationError
 from soilpen.heads import Head, make_head
 from soilpen.scenarios._interrupt import cycle_interrupt, interruption
+from soilpen.scenarios._record import RECORDED, contact_record_values, face_means
 from soilpen.scenarios._rezone import RezoneOptions
 from soilpen.scenarios._time_step import (
     TIME_STEP_HISTORY,
@@ -50,8 +50,7 @@ from soilpen.scenarios._time_step import (
 from soilpen.soil import layout
 from soilpen.soil.model import ElasticPlasticSolid, GrigoryanSoil
 from soilpen.soil.presets import get_preset, material_from_config
-from soilpen.solver.contact import RigidHeadContact, _axial_sums, _edge_axial_force
-from soilpen.solver.kernels import energies, sums_at
+from soilpen.solver.contact import RigidHeadContact
 from soilpen.solver.mesh import penetration_grid
 from soilpen.solver.stepper import CFL_MAX, Boundary, Numerics, Solver, set_threads
 
@@ -234,9 +233,10 @@ class ReversedRun:
     def face_pressure(self) -> tuple[float, float]:
         """(mean soil pressure [Pa], mean normal contact stress [Pa]) over the part of the
         surface in contact with the head: top-row cells with both surface nodes in contact,
-        weighted by the projected area of their top edge (:func:`_face_means`)."""
+        weighted by the projected area of their top edge
+        (:func:`soilpen.scenarios._record.face_means`)."""
         c = self.contact
-        return _face_means(c.active, self.solver.nodes.r, c.candidates, self.solver.cells.p,
+        return face_means(c.active, self.solver.nodes.r, c.candidates, self.solver.cells.p,
                            c.normal_force, c._n_z)
 
     def wall_forces_N(self) -> tuple[float, float]:
@@ -246,85 +246,16 @@ class ReversedRun:
         return -fr, -fz
 
     def recorded_values(self) -> tuple[float, ...]:
-        """The state's entries of a history row, :data:`RECORDED` (names and order): the
-        head's forces, the face's means, the contact nodes and the edge force, the wall
-        forces, the soil's energies. One compiled call (:func:`_record_sums`) instead of one
-        per quantity: the history is recorded every cycle, and after the stage kernels each
-        call into Python and numba finds its code and data out of cache (live, 10-40 us a
-        call where the same call in a loop takes 1-4)."""
-        c = self.contact
-        s = self.solver
-        st = s.cells
-        normal, friction, p_face, sn_face, side_r, bottom_z, ke, ie, n_on, edge = _record_sums(
-            c.active, s.nodes.r, c.candidates, st.p, c.normal_force, c._n_z, c.friction_z,
-            s.nodes.force_r, s.nodes.force_z, self.side_nodes, self.bottom_nodes, s.mass,
-            st.u_r, st.u_z, st.e_int, st.w_plastic)
-        # the same products as RigidHeadContact.forces_N, wall_forces_N and Solver.energies
-        scale = 2.0 * math.pi if s.axisymmetric else 1.0
-        return (scale * (normal + friction), scale * normal, scale * friction, p_face, sn_face,
-                float(n_on), scale * edge, -(scale * side_r), -(scale * bottom_z), scale * ke,
-                scale * ie, scale * s.boundary_work_J)
+        """The state's entries of a history row, :data:`soilpen.scenarios._record.RECORDED`
+        (:func:`soilpen.scenarios._record.contact_record_values`)."""
+        return contact_record_values(self.contact, self.solver, self.side_nodes,
+                                     self.bottom_nodes)
 
     def snapshot(self, path: Path) -> None:
         from soilpen.scenarios._snapshot import write_state_snapshot
 
         write_state_snapshot(path, self.solver, self.grid, self.depth_m)
 
-
-@numba.njit(cache=True, error_model="numpy")
-def _face_means(active, node_r, candidates, p, normal_force, n_z):
-    """:meth:`ReversedRun.face_pressure` in one compiled pass (it is recorded every cycle):
-    the mean pressure [Pa] of the top-row cells whose two surface nodes are in contact (top-row
-    cell k has surface nodes k and k + 1, the candidates k and k + 1), weighted by the projected
-    ring area of their top edge, and the normal contact force over the disk out to the
-    outermost node in contact [Pa]; (0, 0) without contact."""
-    n = candidates.shape[0]
-    area = 0.0
-    p_sum = 0.0
-    normal = 0.0
-    r_max = 0.0
-    any_active = False
-    for k in range(n):
-        if active[k] == 0:
-            continue
-        any_active = True
-        r_k = node_r[candidates[k]]
-        r_max = max(r_max, r_k)
-        normal += normal_force[k] * n_z[k]
-        if k + 1 < n and active[k + 1] != 0:
-            r_next = node_r[candidates[k + 1]]
-            ring = np.pi * abs(r_next * r_next - r_k * r_k)
-            area += ring
-            p_sum += p[k] * ring
-    if not any_active or not area > 0.0:
-        return 0.0, 0.0
-    contact_area = np.pi * r_max * r_max
-    normal *= 2.0 * np.pi
-    return p_sum / area, (normal / contact_area if contact_area > 0.0 else 0.0)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _record_sums(active, node_r, candidates, p, normal_force, n_z, friction_z, force_r, force_z,
-                 side_nodes, bottom_nodes, mass, u_r, u_z, e_int, w_plastic):
-    """:meth:`ReversedRun.recorded_values` before the scale of the full circumference: the
-    compiled helpers of each quantity (the contact's sums and edge force, the face means, the
-    wall sums, the energies) called in one compiled function."""
-    normal, friction = _axial_sums(normal_force, n_z, friction_z)
-    p_face, sn_face = _face_means(active, node_r, candidates, p, normal_force, n_z)
-    side_r, _ = sums_at(force_r, force_z, side_nodes)
-    _, bottom_z = sums_at(force_r, force_z, bottom_nodes)
-    ke, ie, _ = energies(mass, u_r, u_z, e_int, w_plastic)
-    n_on = 0
-    for k in range(active.shape[0]):
-        n_on += active[k] != 0
-    edge = _edge_axial_force(active, normal_force, n_z, friction_z)
-    return normal, friction, p_face, sn_face, side_r, bottom_z, ke, ie, n_on, edge
-
-
-#: The history columns :meth:`ReversedRun.recorded_values` gives, in its order.
-RECORDED = ("force_N", "normal_force_N", "friction_force_N", "face_pressure_Pa",
-            "face_normal_stress_Pa", "contact_nodes", "edge_force_N", "side_wall_force_N",
-            "bottom_wall_force_N", "kinetic_J", "internal_J", "boundary_work_J")
 
 _HISTORY = {
     "depth_m": ("m", "depth of the tip below the initial soil surface"),
