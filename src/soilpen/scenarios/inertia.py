@@ -280,12 +280,6 @@ class InertiaRun:
     def velocity_m_s(self) -> float:
         return self.contact.velocity_m_s
 
-    def wall_forces_N(self) -> tuple[float, float]:
-        """Normal forces of the soil on the side wall and on the bottom [N] (>= 0 pushing)."""
-        fr, _ = self.solver.total_force(self.side_nodes)
-        _, fz = self.solver.total_force(self.bottom_nodes)
-        return -fr, -fz
-
     def snapshot(self, path: Path) -> None:
         from soilpen.scenarios._snapshot import write_state_snapshot
 

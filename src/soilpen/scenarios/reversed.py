@@ -237,7 +237,7 @@ class ReversedRun:
         (:func:`soilpen.scenarios._record.face_means`)."""
         c = self.contact
         return face_means(c.active, self.solver.nodes.r, c.candidates, self.solver.cells.p,
-                           c.normal_force, c._n_z)
+                          c.normal_force, c._n_z)
 
     def wall_forces_N(self) -> tuple[float, float]:
         """Normal forces of the soil on the side wall and on the bottom [N] (>= 0 pushing)."""
@@ -307,7 +307,8 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
     snap_paths: list[str] = []
 
     columns = [series[k] for k in RECORDED]
-    side_column = RECORDED.index("side_wall_force_N")
+    i_force, i_side, i_bottom = (RECORDED.index(k) for k in ("force_N", "side_wall_force_N",
+                                                              "bottom_wall_force_N"))
 
     def record() -> None:
         values = run.recorded_values()
@@ -316,7 +317,7 @@ def run_reversed(settings: ReversedSettings, out_dir: str | Path | None = None,
         for column, value in zip(columns, values, strict=True):
             column.append(value)
         record_time_step(series, s, run.grid)
-        force, side, bottom = values[0], values[side_column], values[side_column + 1]
+        force, side, bottom = values[i_force], values[i_side], values[i_bottom]
         peak[0] = max(peak[0], force)
         if (math.isinf(wall_hit_time[0]) and peak[0] > 0.0
                 and max(side, bottom) > settings.wall_force_threshold * peak[0]):
