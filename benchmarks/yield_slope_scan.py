@@ -1,7 +1,8 @@
 """The quasistationary force against the slope of the yield curve above a node: is it monotone?
 
 Run: python benchmarks/yield_slope_scan.py --head flat --m 20 [--velocity 100]
-[--slopes 0,0.5,1,1.5,2] [--threads 1] [--rezone-every 5]
+[--slopes 0,0.5,1,1.5,2] [--threads 1] [--rezone-every 5] [--friction 0.3]
+[--time-integration hancock --cfl 0.6]
 The sequential identification (docs/identification.md) assumes that a reversed run's force
 rises with the slope of the segment it adjusts. This scan makes that segment's runs directly:
 the dry_sand preset with the broken line sigma_y = 0.01 MPa at p = 0, 9.6 MPa at 7.93 MPa
@@ -12,7 +13,9 @@ force, the mean face pressure over the window, and the part of the plateau force
 outermost soil node in contact carries (``edge_force_share``, docs/reversed.md, "Why the flat
 head's force rises"), and the force less that part. Writes
 benchmarks/results/yield_slope_scan_{head}_m{m}_V{velocity}.json (``..._rezoned.json`` with
-``--rezone-every``: the rezoning option, docs/solver.md "Rezoning (ALE)").
+``--rezone-every``: the rezoning option, docs/solver.md "Rezoning (ALE)"; ``..._mu{friction}``
+with a friction coefficient other than the scenario's default; ``..._{time_integration}`` with
+the one-step cycle).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ SIGMA0_PA = 1.0e4
 
 
 def one(head: str, m: int, velocity: float, slope: float, threads: int | None,
-        rezone_every: int = 0) -> dict:
+        rezone_every: int = 0, numerics: dict | None = None) -> dict:
     from soilpen.scenarios.reversed import ReversedSettings, run_reversed
     from soilpen.soil import get_preset
 
@@ -42,7 +45,7 @@ def one(head: str, m: int, velocity: float, slope: float, threads: int | None,
                                 grading=1.05, container_diameter_m=0.2,
                                 container_length_m=0.2, final_depth_ratio=1.2,
                                 force_window_depth_ratio=(0.5, 1.2), material=material,
-                                threads=threads, rezone_every=rezone_every)
+                                threads=threads, rezone_every=rezone_every, **(numerics or {}))
     t0 = time.perf_counter()
     r = run_reversed(settings)
     plateau = r["quasistationary_force_N"]
@@ -64,13 +67,23 @@ def main() -> None:
     parser.add_argument("--slopes", default="0,0.5,1,1.5,2")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--rezone-every", type=int, default=0)
+    parser.add_argument("--friction", type=float, default=None,
+                        help="Coulomb friction coefficient (default: the scenario's)")
+    parser.add_argument("--time-integration", default=None, help="midpoint or hancock")
+    parser.add_argument("--cfl", type=float, default=None)
     args = parser.parse_args()
-    rows = [one(args.head, args.m, args.velocity, float(a), args.threads, args.rezone_every)
-            for a in args.slopes.split(",")]
+    numerics = {k: v for k, v in (("friction", args.friction),
+                                  ("time_integration", args.time_integration),
+                                  ("cfl", args.cfl)) if v is not None}
+    rows = [one(args.head, args.m, args.velocity, float(a), args.threads, args.rezone_every,
+                numerics) for a in args.slopes.split(",")]
     suffix = "_rezoned" if args.rezone_every else ""
+    suffix += f"_mu{args.friction:g}" if args.friction is not None else ""
+    suffix += f"_{args.time_integration}" if args.time_integration is not None else ""
+    suffix += f"_cfl{args.cfl:g}" if args.cfl is not None else ""
     write_report(f"yield_slope_scan_{args.head}_m{args.m}_V{args.velocity:g}{suffix}.json",
                  {"head": args.head, "cells_per_radius": args.m,
-                  "rezone_every": args.rezone_every,
+                  "rezone_every": args.rezone_every, "numerics": numerics,
                   "velocity_m_s": args.velocity, "node_pressure_Pa": NODE_PRESSURE_PA,
                   "node_yield_stress_Pa": NODE_YIELD_PA, "runs": rows})
 
