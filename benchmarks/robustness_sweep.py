@@ -39,18 +39,22 @@ def one(head: str, velocity: float, m: int, depth: float, threads: int | None = 
         ok, why, reached = True, "", r["max_depth_ratio_reached"]
         qs, peak = r["quasistationary_force_normalized"], r["peak_force_normalized"]
         plateau = r["plateau_found"]
+        peak_depth = r["time_of_peak_s"] * velocity / settings.diameter_m
+        window = r["plateau_depth_ratio"]
         cycles = r["cycles"]
         cells = r["cells"]
     except MeshFailureError as exc:
         ok, why, reached, qs, peak, cycles = False, str(exc), float("nan"), None, None, exc.cycle
         cells = None
         plateau = None
+        peak_depth = window = None
     return {"head": head, "velocity_m_s": velocity, "cells_per_radius": m,
             "grading": grading, "min_dt_ratio": settings.min_dt_ratio,
             "time_integration": settings.time_integration, "completed": ok,
             "failure": why, "max_depth_ratio_reached": reached, "cycles": cycles, "cells": cells,
             "quasistationary_force_normalized": qs, "peak_force_normalized": peak,
-            "plateau_found": plateau,
+            "plateau_found": plateau, "peak_depth_ratio": peak_depth,
+            "plateau_depth_ratio": window,
             "wall_time_s": time.perf_counter() - t0}
 
 
