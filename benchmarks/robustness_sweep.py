@@ -2,7 +2,8 @@
 
 Run: python benchmarks/robustness_sweep.py --m 10 [--m 20 ...] [--depth 1.5]
 Each run goes to H/d = --depth; the sweep records whether it completed, the depth reached, the
-cycles and the wall time, and writes benchmarks/results/robustness_m{m}.json, or
+cycles, the plateau rule's force and window, the peak and the H/d where it came, and the wall
+time, and writes benchmarks/results/robustness_m{m}.json, or
 robustness_m{m}_{heads}.json when --heads is not both (so that two sweeps can run side by side,
 one per core, with --threads 1). ``--grading G`` runs on the graded grid (square cells R/m
 where the head works, docs/reversed.md "Graded grids"; the file name gets ``_graded``) and

@@ -12,8 +12,8 @@ same instant. Every 0.05 d of depth: the relative difference of the force on the
 largest pressure difference over the grid relative to the largest pressure, where it is
 (r / R, depth ahead of the face / R), and the fraction of cells whose pressures differ by more
 than 1e-3 of the largest. One thread; writes
-benchmarks/results/slope_perturbation_m{m}_a{slope}.json (``_mu{friction}`` with another
-friction).
+benchmarks/results/slope_perturbation_m{m}_a{slope}.json (``_mu{friction}`` when
+``--friction`` is given).
 
 What it answers (docs/identification.md, "Honest limits"): is the searches' force a smooth
 function of the slope that round-off cannot move (differences that stay of the order of eps),

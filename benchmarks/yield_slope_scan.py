@@ -13,9 +13,8 @@ force, the mean face pressure over the window, and the part of the plateau force
 outermost soil node in contact carries (``edge_force_share``, docs/reversed.md, "Why the flat
 head's force rises"), and the force less that part. Writes
 benchmarks/results/yield_slope_scan_{head}_m{m}_V{velocity}.json (``..._rezoned.json`` with
-``--rezone-every``: the rezoning option, docs/solver.md "Rezoning (ALE)"; ``..._mu{friction}``
-with a friction coefficient other than the scenario's default; ``..._{time_integration}`` with
-the one-step cycle).
+``--rezone-every``: the rezoning option, docs/solver.md "Rezoning (ALE)"; then
+``_mu{friction}``, ``_{time_integration}`` and ``_cfl{cfl}`` for each of those options given).
 """
 
 from __future__ import annotations
