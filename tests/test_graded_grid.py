@@ -99,7 +99,8 @@ def test_uniform_grid_settings_dump_without_grading_so_old_digests_hold():
     plain = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10)
     rezone = {"rezone_every", "rezone_weight", "rezone_size_ratio", "rezone_sweeps"}
     assert set(plain.model_dump(mode="json")) == (set(ReversedSettings.model_fields)
-                                                  - {"grading", "time_integration"} - rezone)
+                                                  - {"grading", "time_integration",
+                                                     "friction_regularization_m_s"} - rezone)
     # so is the one-step cycle (time_integration, later still): in the dump only when chosen
     one_step = ReversedSettings(velocity_m_s=335.0, cells_per_radius=10,
                                 time_integration="hancock")

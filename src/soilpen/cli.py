@@ -436,6 +436,9 @@ _CrhOpt = Annotated[float | None, typer.Option("--crh", help="Calibre radius hea
                                                "heads only).")]
 _FrictionOpt = Annotated[float | None, typer.Option("--friction", help="Coulomb coefficient "
                                                     "soil-head, >= 0 (default 0.3).")]
+_FrictionRegOpt = Annotated[float | None, typer.Option(
+    "--friction-regularization", help="Slip speed [m/s] below which the friction force grows "
+    "in proportion to the slip (a regularised Coulomb law); default 0: exact Coulomb.")]
 _SoilOpt = Annotated[str | None, typer.Option("--soil", help="Soil preset name (default "
                                               "dry_sand).")]
 _YieldOpt = Annotated[YieldForm | None, typer.Option("--yield-form", help="'preset': the "
@@ -536,6 +539,7 @@ def reversed_cmd(
     half_angle: _HalfAngleOpt = None,
     crh: _CrhOpt = None,
     friction: _FrictionOpt = None,
+    friction_regularization: _FrictionRegOpt = None,
     soil: _SoilOpt = None,
     yield_form: _YieldOpt = None,
     container_diameter: _ContainerDOpt = None,
@@ -559,7 +563,8 @@ def reversed_cmd(
         settings = _reversed_settings(
             head=head, velocity_m_s=velocity, cells_per_radius=cells_per_radius,
             diameter_m=diameter, half_angle_deg=half_angle, crh=crh, friction=friction,
-            soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
+            friction_regularization_m_s=friction_regularization, soil=soil,
+            yield_form=yield_form, container_diameter_m=container_diameter,
             container_length_m=container_length, final_depth_ratio=final_depth,
             snapshots=snapshots, threads=threads, cfl=cfl, time_integration=time_integration,
             grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
@@ -588,6 +593,7 @@ def convergence_cmd(
     half_angle: _HalfAngleOpt = None,
     crh: _CrhOpt = None,
     friction: _FrictionOpt = None,
+    friction_regularization: _FrictionRegOpt = None,
     soil: _SoilOpt = None,
     yield_form: _YieldOpt = None,
     container_diameter: _ContainerDOpt = None,
@@ -611,8 +617,9 @@ def convergence_cmd(
         grids = _parse_grids(cells_per_radius)
         settings = _reversed_settings(
             head=head, velocity_m_s=velocity, diameter_m=diameter, half_angle_deg=half_angle,
-            crh=crh, friction=friction, soil=soil, yield_form=yield_form,
-            container_diameter_m=container_diameter, container_length_m=container_length,
+            crh=crh, friction=friction, friction_regularization_m_s=friction_regularization,
+            soil=soil, yield_form=yield_form, container_diameter_m=container_diameter,
+            container_length_m=container_length,
             final_depth_ratio=final_depth, snapshots=snapshots, threads=threads, cfl=cfl,
             grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
         run = _api("soilpen.scenarios.convergence", "run_convergence")
@@ -665,6 +672,7 @@ def penetrate_cmd(
     half_angle: _HalfAngleOpt = None,
     crh: _CrhOpt = None,
     friction: _FrictionOpt = None,
+    friction_regularization: _FrictionRegOpt = None,
     soil: _SoilOpt = None,
     yield_form: _YieldOpt = None,
     domain_radius: Annotated[float | None, typer.Option("--domain-radius", help="Radius of "
@@ -697,8 +705,9 @@ def penetrate_cmd(
         settings_cls = _api("soilpen.scenarios.inertia", "InertiaSettings")
         given = _given(head=head, velocity_m_s=velocity, mass_kg=mass, diameter_m=diameter,
                        cells_per_radius=cells_per_radius, half_angle_deg=half_angle, crh=crh,
-                       friction=friction, soil=soil, yield_form=yield_form,
-                       domain_radius_ratio=domain_radius, domain_depth_ratio=domain_depth,
+                       friction=friction, friction_regularization_m_s=friction_regularization,
+                       soil=soil, yield_form=yield_form, domain_radius_ratio=domain_radius,
+                       domain_depth_ratio=domain_depth,
                        final_depth_ratio=final_depth, stop_velocity_ratio=stop_velocity,
                        threads=threads, cfl=cfl, time_integration=time_integration,
                        grading=grading, rezone_every=rezone_every, min_dt_ratio=min_dt_ratio)
@@ -827,6 +836,7 @@ def identify(
     peak_time_integration: Annotated[str | None, typer.Option(
         "--peak-time-integration", help="The cycle of the adiabat's short runs: midpoint "
         "(default) or hancock (their peaks depend on it: docs/identification.md).")] = None,
+    friction_regularization: _FrictionRegOpt = None,
 ) -> None:
     """Identify the shock adiabat and the yield curve sigma_y(p) from reversed experiments.
 
@@ -835,18 +845,22 @@ def identify(
     """
     with _errors_to_exit():
         run = _api("soilpen.identify.pipeline", "identify_dataset")
-        if grading is not None or cfl is not None or time_integration is not None:
+        if (grading is not None or cfl is not None or time_integration is not None
+                or friction_regularization is not None):
             # checked by the settings model first
             _reversed_settings(velocity_m_s=100.0,
                                **_given(grading=grading, cfl=cfl,
-                                        time_integration=time_integration))
+                                        time_integration=time_integration,
+                                        friction_regularization_m_s=friction_regularization))
         # a malformed dataset fails here, as one line, before the progress bar is drawn
         _api("soilpen.experiments.data", "load_dataset")(data)
         progress_cm = _api("soilpen.identify.runner", "rich_run_progress")
         with progress_cm("identify", console=_stderr()) as progress:
             summary = run(data, out, cells_per_radius=cells_per_radius, delta=delta,
                           scheduler_address=scheduler, progress=progress,
-                          settings_overrides=_given(grading=grading) or None,
+                          settings_overrides=_given(
+                              grading=grading,
+                              friction_regularization_m_s=friction_regularization) or None,
                           mean_trials_per_step=mean_trials_per_step,
                           **_given(cfl=cfl, time_integration=time_integration,
                                    peak_time_integration=peak_time_integration))

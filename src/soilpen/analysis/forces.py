@@ -386,3 +386,20 @@ def quasistationary_force(time_s, force_N, depth_m, *, diameter_m: float,
                   f"{drift[k_last]:.3g} (tolerance {drift_tolerance:g}) and scatter "
                   f"{scatter[k_last]:.3g} (tolerance {scatter_tolerance:g}); estimate = mean "
                   "over that last window")
+
+
+def odd_even_ratio(profile, *, left_out_end: int = 3) -> tuple[float, float]:
+    """(median, largest) of ``|q_k - (q_{k-1} + q_{k+1}) / 2|`` over the mean of ``q`` along a
+    profile (e.g. the contact pressure along a head's face), leaving out its first value and
+    its last ``left_out_end`` (a flat head's rim, where the pressure is singular).
+
+    A smooth profile's second differences are of order h^2 q'' and fall fourfold when the grid
+    spacing h halves; a mode of period two cells keeps them of the order of q on every grid
+    (docs/solver.md, "Rigid head contact"). NaN when fewer than four values are left."""
+    q = np.asarray(profile, dtype=float)
+    inner = q[: q.size - left_out_end] if left_out_end > 0 else q
+    if inner.size < 4 or not np.all(np.isfinite(inner)):
+        return float("nan"), float("nan")
+    second = np.abs(inner[1:-1] - 0.5 * (inner[:-2] + inner[2:]))
+    scale = float(np.mean(inner[1:-1]))
+    return float(np.median(second) / scale), float(np.max(second) / scale)

@@ -316,7 +316,8 @@ def identify_dataset(csv_path: str | Path, out_dir: str | Path, *,
     settings_overrides : mapping, optional
         Passed to :func:`soilpen.identify.yield_curve.reversed_settings` for every
         quasistationary run (``container_diameter_ratio``, ``final_depth_ratio``, ``friction``,
-        ``grading``; ``grading`` also reaches the short runs of the adiabat).
+        ``friction_regularization_m_s``, ``grading``; ``grading`` also reaches the short runs of
+        the adiabat).
     peak_depth_ratio : float, optional
         Final H/d of the short runs that refine the adiabat; default
         :func:`peak_run_depth_ratio` (0.1 for m >= 10). A warning says when a peak came in

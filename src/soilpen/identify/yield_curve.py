@@ -126,7 +126,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
                       container_diameter_ratio: float | None = None,
                       final_depth_ratio: float | None = None,
                       grading: float = 1.0, cfl: float | None = None,
-                      time_integration: str = "midpoint") -> dict[str, Any]:
+                      time_integration: str = "midpoint",
+                      friction_regularization_m_s: float = 0.0) -> dict[str, Any]:
     """Settings of one reversed run at ``velocity_m_s``, sized so that a plateau can exist.
 
     DESIGN section 3 caution: in a 5 d container the waves reflected by the side wall reach
@@ -164,6 +165,9 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
     time_integration : str
         The solver's cycle (ReversedSettings.time_integration); in the settings only when it
         is not the default "midpoint", so that the digests of earlier runs hold.
+    friction_regularization_m_s : float
+        Slip speed of the regularised friction law (ReversedSettings); in the settings only
+        when it is not 0 (exact Coulomb), for the same reason.
 
     Returns
     -------
@@ -195,6 +199,8 @@ def reversed_settings(velocity_m_s: float, *, cells_per_radius: int, diameter_m:
         out["cfl"] = float(cfl)
     if time_integration != "midpoint":
         out["time_integration"] = str(time_integration)
+    if friction_regularization_m_s != 0.0:
+        out["friction_regularization_m_s"] = float(friction_regularization_m_s)
     return out
 
 

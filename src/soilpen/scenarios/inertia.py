@@ -110,6 +110,11 @@ class InertiaSettings(RezoneOptions):
         Impact velocity V0 [m/s], in (0, 3000].
     friction : float
         Coulomb coefficient of the soil on the head (0: frictionless; the paper gives none).
+    friction_regularization_m_s : float
+        Slip speed [m/s] below which the friction force grows in proportion to the slip
+        (``soilpen.solver.contact``, a regularised Coulomb law); 0 (the default): exact
+        Coulomb friction. About 0.1 % of the velocity removes most of the flat face's
+        odd-even mode (docs/solver.md, "Rigid head contact").
     soil, material, yield_form :
         The soil: a preset name, or a full material table; "none" for the hydrodynamic
         approximation.
@@ -161,6 +166,7 @@ class InertiaSettings(RezoneOptions):
     mass_kg: float = Field(gt=0.0, le=1.0e9)
     velocity_m_s: float = Field(gt=0.0, le=3000.0)
     friction: float = Field(default=0.3, ge=0.0, le=10.0)
+    friction_regularization_m_s: float = Field(default=0.0, ge=0.0, le=1000.0)
     soil: str = "dry_sand"
     material: dict[str, Any] | None = None
     yield_form: Literal["preset", "none"] = "preset"
@@ -168,6 +174,7 @@ class InertiaSettings(RezoneOptions):
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
     omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "time_integration",
+                                                      "friction_regularization_m_s",
                                                       *RezoneOptions.omitted_at_default)
     domain_radius_ratio: float = Field(default=4.0, gt=0.6, le=100.0)
     domain_depth_ratio: float | None = Field(default=None, gt=0.0, le=200.0)
@@ -260,7 +267,10 @@ class InertiaRun:
         candidates = top[:-1]  # the free surface the head enters, less the wall corner
         self.contact = RigidHeadContact(head=self.head, candidates=candidates,
                                         on_axis=g.node_r_m[candidates] == 0.0,
-                                        friction=settings.friction, tip_z_m=0.0,
+                                        friction=settings.friction,
+                                        friction_regularization_m_s=(
+                                            settings.friction_regularization_m_s),
+                                        tip_z_m=0.0,
                                         velocity_m_s=settings.velocity_m_s,
                                         mass_kg=settings.mass_kg, axisymmetric=True)
         self.hydrodynamic = bool(self.mat[layout.YIELD_FORM] == layout.YIELD_NONE)
@@ -603,6 +613,7 @@ def summarize(run: InertiaRun, series: dict[str, list[float]], wall_hit_time_s: 
         "mass_kg": m,
         "impact_velocity_m_s": v0,
         "friction": settings.friction,
+        "friction_regularization_m_s": settings.friction_regularization_m_s,
         "reference_area_m2": area,
         "soil_density_kg_m3": rho0,
         "depth_m": float(depth[-1]),

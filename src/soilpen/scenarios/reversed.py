@@ -70,6 +70,11 @@ class ReversedSettings(RezoneOptions):
         Constant penetration velocity V [m/s].
     friction : float
         Coulomb coefficient of the soil on the head (0: frictionless; the paper gives none).
+    friction_regularization_m_s : float
+        Slip speed [m/s] below which the friction force grows in proportion to the slip
+        (``soilpen.solver.contact``, a regularised Coulomb law); 0 (the default): exact
+        Coulomb friction. About 0.1 % of the velocity removes most of the flat face's
+        odd-even mode (docs/solver.md, "Rigid head contact").
     soil, material, yield_form :
         The soil: a preset name, or a full material table; "none" for the hydrodynamic
         approximation.
@@ -122,6 +127,7 @@ class ReversedSettings(RezoneOptions):
     crh: float | None = Field(default=None, ge=0.5)
     velocity_m_s: float = Field(gt=0.0, le=3000.0)
     friction: float = Field(default=0.3, ge=0.0, le=10.0)
+    friction_regularization_m_s: float = Field(default=0.0, ge=0.0, le=1000.0)
     soil: str = "dry_sand"
     material: dict[str, Any] | None = None
     yield_form: Literal["preset", "none"] = "preset"
@@ -131,6 +137,7 @@ class ReversedSettings(RezoneOptions):
     grading: float = Field(default=1.0, ge=1.0, le=1.2)
     # absent from dumps at 1: the digests of uniform-grid runs are those of before the option
     omitted_at_default: ClassVar[tuple[str, ...]] = ("grading", "time_integration",
+                                                      "friction_regularization_m_s",
                                                       *RezoneOptions.omitted_at_default)
     final_depth_ratio: float = Field(default=1.5, gt=0.0, le=20.0)
     wall_force_threshold: float = Field(default=0.02, gt=0.0, lt=1.0)
@@ -215,7 +222,10 @@ class ReversedRun:
         candidates = top[:-1]  # the surface the head enters, less the wall corner
         self.contact = RigidHeadContact(head=self.head, candidates=candidates,
                                         on_axis=g.node_r_m[candidates] == 0.0,
-                                        friction=settings.friction, tip_z_m=0.0,
+                                        friction=settings.friction,
+                                        friction_regularization_m_s=(
+                                            settings.friction_regularization_m_s),
+                                        tip_z_m=0.0,
                                         velocity_m_s=settings.velocity_m_s)
         self.hydrodynamic = bool(self.mat[layout.YIELD_FORM] == layout.YIELD_NONE)
         self.solver = Solver(grid=g, material=self.mat, hydrodynamic=self.hydrodynamic,
@@ -431,6 +441,7 @@ def summarize(run: ReversedRun, series: dict[str, list[float]], wall_hit_time_s:
         "diameter_m": d,
         "velocity_m_s": v,
         "friction": settings.friction,
+        "friction_regularization_m_s": settings.friction_regularization_m_s,
         "reference_area_m2": area,
         "soil_density_kg_m3": rho0,
         "peak_force_N": f_peak,

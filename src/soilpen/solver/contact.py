@@ -12,7 +12,11 @@ handles pressures far above the yield stress), done node by node:
   gives first contact, sliding on a curved surface and re-contact without any penetration);
 * tangentially, Coulomb friction: the node sticks to the head when it presses on the head and
   the tangential force needed is at most ``mu N``; otherwise it slides with the tangential
-  force ``mu N`` opposing the slip;
+  force ``mu N`` opposing the slip. Optionally regularised (``friction_regularization_m_s`` =
+  v_e > 0): below a slip speed v_e the friction force is ``mu N |slip| / v_e``, so a node
+  that Coulomb's law would stick creeps at a slip speed in proportion to the force it needs
+  (docs/solver.md, "Rigid head contact": node by node, exact Coulomb friction makes an
+  odd-even mode of the flat face's pressure where the face is at the friction limit);
 * the node is released (free, zero contact force) when the normal force of the constrained
   solution would be tensile.
 
@@ -96,9 +100,24 @@ def _to_head_frame(node_r, node_z, candidates, tip_z, r, z):
         z[k] = tip_z - node_z[nd]
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _constrained(v_req, ut, nr, nz, mrr, mrz, mzz, br, bz):
+    """(u_r, u_z, F_r, F_z, N, T) of a node in contact: its velocity with the normal part
+    ``v_req`` and the tangential part ``ut`` along t = (-n_z, n_r), and its force
+    ``F = M U - b`` with the normal and tangential parts N = F.n, T = F.t."""
+    tr = -nz
+    tz = nr
+    ur = v_req * nr + ut * tr
+    uz = v_req * nz + ut * tz
+    fr = mrr * ur + mrz * uz - br
+    fz = mrz * ur + mzz * uz - bz
+    return ur, uz, fr, fz, fr * nr + fz * nz, fr * tr + fz * tz
+
+
 @numba.njit(cache=True, error_model="numpy")
 def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r, v_z, dt, mu,
-                  vel_r, vel_z, force_r, force_z, active, normal_force, friction_r, friction_z):
+                  creep_m_s, vel_r, vel_z, force_r, force_z, active, normal_force, friction_r,
+                  friction_z):
     """Apply the rigid-head contact to the candidate ``nodes`` (after the boundary solve).
 
     Parameters
@@ -112,6 +131,8 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
         outward unit normal of the head at the closest point, at the start of the stage.
     v_r, v_z : float
         Head velocity [m/s]. dt : stage length [s]. mu : Coulomb friction coefficient.
+    creep_m_s : float
+        Slip speed v_e [m/s] of the regularised law (module docstring); 0: exact Coulomb.
     vel_*, force_* : arrays over all nodes (in/out)
         Node velocities and boundary forces from the boundary solve; overwritten at
         candidates that are in contact (force = the head's force on the node, per radian).
@@ -159,15 +180,28 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
         tz = nr
         # normal velocity imposed; stick: tangential velocity of the head
         vt_head = v_r * tr + v_z * tz
-        ur = v_req * nr + vt_head * tr
-        uz = v_req * nz + vt_head * tz
-        fr = mrr * ur + mrz * uz - br
-        fz = mrz * ur + mzz * uz - bz
-        n_force = fr * nr + fz * nz
-        t_force = fr * tr + fz * tz
+        ur, uz, fr, fz, n_force, t_force = _constrained(v_req, vt_head, nr, nz, mrr, mrz, mzz,
+                                                        br, bz)
+        creeps = False
+        if creep_m_s > 0.0 and mu > 0.0 and n_force > 0.0:
+            # regularised law, its linear branch: t.(M U - b) = -mu N0 (u_t - v_t) / v_e with
+            # N0 the stuck solution's normal force, so u_t - v_t = -T_stuck / (m_tt + k),
+            # k = mu N0 / v_e; valid while the slip is below v_e, i.e. while the force needed
+            # stuck is below mu N0 + v_e m_tt (continuous with the Coulomb slide beyond)
+            mtt = tr * (mrr * tr + mrz * tz) + tz * (mrz * tr + mzz * tz)
+            k_creep = mu * n_force / creep_m_s
+            ut = vt_head - t_force / (mtt + k_creep)
+            if abs(ut - vt_head) < creep_m_s:
+                creeps = True
+                ur, uz, fr, fz, n_force, t_force = _constrained(v_req, ut, nr, nz, mrr, mrz,
+                                                                mzz, br, bz)
+                if n_force < 0.0:
+                    continue  # creeping it would pull on the head: released
         # stuck only if the soil presses on the head and friction can hold it; otherwise it
         # slides (and is released below if even sliding it would pull on the head)
-        if n_force < 0.0 or abs(t_force) > mu * n_force:
+        if creeps:
+            pass
+        elif n_force < 0.0 or abs(t_force) > mu * n_force:
             # slide: tangential force -s mu N opposes the slip, s = sign of the relative
             # tangential velocity, taken from the frictionless solution
             mnn = nr * (mrr * nr + mrz * nz) + nz * (mrz * nr + mzz * nz)
@@ -183,12 +217,8 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
             stuck = (ut - vt_head) * s < 0.0
             if stuck:
                 ut = vt_head
-            ur = v_req * nr + ut * tr
-            uz = v_req * nz + ut * tz
-            fr = mrr * ur + mrz * uz - br
-            fz = mrz * ur + mzz * uz - bz
-            n_force = fr * nr + fz * nz
-            t_force = fr * tr + fz * tz
+            ur, uz, fr, fz, n_force, t_force = _constrained(v_req, ut, nr, nz, mrr, mrz, mzz,
+                                                            br, bz)
             if n_force < 0.0:
                 continue
             if not stuck:
@@ -255,6 +285,9 @@ class RigidHeadContact:
         Candidates on the symmetry axis.
     friction : float
         Coulomb coefficient (>= 0).
+    friction_regularization_m_s : float
+        Slip speed [m/s] below which the friction force grows in proportion to the slip (the
+        regularised law, module docstring), >= 0; 0: exact Coulomb friction.
     tip_z_m, velocity_m_s : float
         Tip position [m] and velocity [m/s] along +z at the start of the current cycle; the
         owner (scenario) updates them between cycles (constant velocity), or
@@ -271,6 +304,7 @@ class RigidHeadContact:
     candidates: np.ndarray
     on_axis: np.ndarray
     friction: float
+    friction_regularization_m_s: float = 0.0
     tip_z_m: float = 0.0
     velocity_m_s: float = 0.0
     velocity_at: Callable[[float], float] | None = None
@@ -294,6 +328,9 @@ class RigidHeadContact:
         self._n_z = np.zeros(n)
         # scratch of prepare(): the candidates' (r, z) in the head's frame, closest points
         self._query = tuple(np.zeros(n) for _ in range(4))
+        v_e = self.friction_regularization_m_s
+        if not (math.isfinite(v_e) and v_e >= 0.0):
+            raise ConfigError(f"friction_regularization_m_s: must be finite and >= 0, got {v_e!r}")
         if self.mass_kg is not None and not (math.isfinite(self.mass_kg) and self.mass_kg > 0.0):
             raise ConfigError(f"mass_kg: must be finite and > 0, got {self.mass_kg!r}")
         # body of finite mass: stage counter of the current cycle try, the forces of the
@@ -357,8 +394,8 @@ class RigidHeadContact:
         m_rr, m_rz, m_zz, b_r, b_z = msys
         contact_solve(self.candidates, self.on_axis, m_rr, m_rz, m_zz, b_r, b_z, self._gap,
                       self._n_r, self._n_z, 0.0, v_head, stage_dt, self.friction,
-                      vel[0], vel[1], force[0], force[1], self.active, self.normal_force,
-                      self.friction_r, self.friction_z)
+                      self.friction_regularization_m_s, vel[0], vel[1], force[0], force[1],
+                      self.active, self.normal_force, self.friction_r, self.friction_z)
         if self.mass_kg is None:
             return
         f_axial = self.forces_N(self.axisymmetric)["force_N"]
@@ -413,6 +450,31 @@ class RigidHeadContact:
         scale = 2.0 * math.pi if axisymmetric else 1.0
         return scale * _edge_axial_force(self.active, self.normal_force, self._n_z,
                                          self.friction_z)
+
+    def contact_pressure_Pa(self, node_r: np.ndarray,
+                            node_z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(r [m], contact pressure [Pa]) of the candidates in contact, in their order along
+        the surface (from the axis outwards), from the last stage applied.
+
+        The pressure of a node is its normal force over its share of the surface as the
+        solver's corner vectors weight it, ``sum_q |x_q - x_k| (2 r_k + r_q) / 6`` over its
+        neighbours q in contact along the surface (kernels._corner_terms' half-edges), so that
+        a uniform pressure gives the same value on every node, the axis node included. A
+        diagnostic of the pressure's profile (benchmarks/face_pressure_mode.py); the force on
+        the head is :meth:`forces_N`."""
+        k = np.flatnonzero(self.active)
+        nodes = self.candidates[k]
+        r, z = node_r[nodes], node_z[nodes]
+        if k.size < 2:
+            return r, np.full(k.size, np.nan)
+        length = np.hypot(np.diff(r), np.diff(z))
+        length[np.diff(k) != 1] = 0.0  # not neighbours along the surface
+        share = np.zeros(k.size)
+        share[1:] += length * (2.0 * r[1:] + r[:-1]) / 6.0
+        share[:-1] += length * (2.0 * r[:-1] + r[1:]) / 6.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pressure = np.where(share > 0.0, self.normal_force[k] / share, np.nan)
+        return r, pressure
 
     def forces_N(self, axisymmetric: bool = True) -> dict[str, float]:
         """Axial force of the soil on the head [N] (positive: resisting the motion), and its
