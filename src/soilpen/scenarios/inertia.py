@@ -113,8 +113,9 @@ class InertiaSettings(RezoneOptions):
     friction_regularization_m_s : float
         Slip speed [m/s] below which the friction force grows in proportion to the slip
         (``soilpen.solver.contact``, a regularised Coulomb law); 0 (the default): exact
-        Coulomb friction. About 0.1 % of the velocity removes most of the flat face's
-        odd-even mode (docs/solver.md, "Rigid head contact").
+        Coulomb friction. At 100 m/s, 0.1 m/s removes most of the flat face's odd-even
+        pressure mode on m = 20-40 (docs/solver.md, "Rigid head contact", which also says
+        what it does to the forces).
     soil, material, yield_form :
         The soil: a preset name, or a full material table; "none" for the hydrodynamic
         approximation.
