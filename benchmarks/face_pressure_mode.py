@@ -8,17 +8,16 @@ Run: python benchmarks/face_pressure_mode.py [--m 10 --m 20 --m 40] [--velocity 
 For each grid a reversed run (flat head; the identification's container and grid,
 ``identify.yield_curve.reversed_settings``) is stepped to ``--depth`` and at each mark H/d the
 contact's nodes on the face are read: their normal forces N_k [N per radian] become pressures
-``p_k = N_k / w_k`` with the node's share of the face as the solver's corner vectors weight
-it (``RigidHeadContact.contact_pressure_Pa``: a uniform pressure gives a uniform p_k). A
-smooth pressure has second differences
-``p_k - (p_{k-1} + p_{k+1}) / 2`` of order (R / m)^2 p'': they fall fourfold per doubling of
-m. A mode of period two cells (node k high, k + 1 low) keeps them of the order of the
-pressure on every grid. Reported per mark: ``odd_even`` = the median over the interior face
-nodes (the axis node and the three outermost left out: the rim's pressure is singular) of the
-absolute second difference over the mean pressure there, the largest one
-(``soilpen.analysis.forces.odd_even_ratio``), and the count of stuck and sliding nodes. The
-run is the solver's own (``ReversedRun``), read between cycles,
-so the numbers are those of ``soilpen reversed`` on the same settings.
+``p_k = N_k / w_k`` with the node's share of the face as the solver's corner vectors weight it
+(``RigidHeadContact.contact_pressure_Pa``: a uniform pressure gives a uniform p_k). A smooth
+pressure has second differences ``p_k - (p_{k-1} + p_{k+1}) / 2`` of order (R / m)^2 p'': they
+fall fourfold per doubling of m. A mode of period two cells (node k high, k + 1 low) keeps them
+of the order of the pressure on every grid. Reported per mark: ``odd_even`` = the median over
+the interior face nodes (the axis node and the three outermost left out: the rim's pressure is
+singular) of the absolute second difference over the mean pressure there, the largest one
+(``soilpen.analysis.forces.odd_even_ratio``), and the count of stuck and sliding nodes. The run
+is the solver's own (``ReversedRun``), read between cycles, so the numbers are those of
+``soilpen reversed`` on the same settings.
 Writes benchmarks/results/face_pressure_mode[_TAG].json (and prints it).
 """
 
@@ -114,6 +113,7 @@ def main() -> None:
               "cfl": args.cfl, "rim_nodes_left_out": RIM_NODES_LEFT_OUT,
               "grids": [one(m, args) for m in (args.m or [10, 20, 40])]}
     write_report(f"face_pressure_mode{'_' + args.tag if args.tag else ''}.json", report)
+
 
 if __name__ == "__main__":
     main()

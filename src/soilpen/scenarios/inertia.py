@@ -111,11 +111,8 @@ class InertiaSettings(RezoneOptions):
     friction : float
         Coulomb coefficient of the soil on the head (0: frictionless; the paper gives none).
     friction_regularization_m_s : float
-        Slip speed [m/s] below which the friction force grows in proportion to the slip
-        (``soilpen.solver.contact``, a regularised Coulomb law); 0 (the default): exact
-        Coulomb friction. At 100 m/s, 0.1 m/s removes most of the flat face's odd-even
-        pressure mode on m = 20-40 (docs/solver.md, "Rigid head contact", which also says
-        what it does to the forces).
+        As ``ReversedSettings.friction_regularization_m_s`` [m/s]; 0 (the default): exact
+        Coulomb friction.
     soil, material, yield_form :
         The soil: a preset name, or a full material table; "none" for the hydrodynamic
         approximation.

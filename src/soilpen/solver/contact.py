@@ -199,9 +199,7 @@ def contact_solve(nodes, on_axis, m_rr, m_rz, m_zz, b_r, b_z, gap, n_r, n_z, v_r
                     continue  # creeping it would pull on the head: released
         # stuck only if the soil presses on the head and friction can hold it; otherwise it
         # slides (and is released below if even sliding it would pull on the head)
-        if creeps:
-            pass
-        elif n_force < 0.0 or abs(t_force) > mu * n_force:
+        if not creeps and (n_force < 0.0 or abs(t_force) > mu * n_force):
             # slide: tangential force -s mu N opposes the slip, s = sign of the relative
             # tangential velocity, taken from the frictionless solution
             mnn = nr * (mrr * nr + mrz * nz) + nz * (mrz * nr + mzz * nz)
