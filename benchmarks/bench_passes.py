@@ -61,8 +61,7 @@ def _drivers(kern):
 
     @numba.njit(cache=False)
     def corner_pass(ni, nj, *a):
-        for j in range(nj):
-            kern._corner_row(j, ni, nj, *a)
+        kern._corner_rows(0, nj, ni, nj, *a)
 
     def interior_corner_pass(corner_run):
         """The interior cells of the interior rows (the loop LLVM vectorises) through
@@ -75,11 +74,10 @@ def _drivers(kern):
             a_ad = mat[kern.ADIABAT_INTERCEPT]
             b_ad = mat[kern.ADIABAT_SLOPE]
             nu = u(ni)
-            for j in range(1, nj - 1):
-                corner_run(u(j), nu, kern._U1, nu - kern._U1, True, True, True, True,
-                           axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
-                           u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho,
-                           rho_star, pvr, pvz, corner)
+            corner_run(u(1), u(nj - 1), nu, kern._vector_runs(kern._U1, nu - kern._U1), True,
+                       True, True, True, axisymmetric, second_order, soil, a_ad, b_ad, node_r,
+                       node_z, u_r, u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength,
+                       rho, rho_star, pvr, pvz, corner)
 
         return drive
 
@@ -88,28 +86,23 @@ def _drivers(kern):
 
     @numba.njit(cache=False)
     def gather_pass(ni, nj, *a):
-        for j in range(nj + 1):
-            kern._gather_row(j, ni, nj, *a)
+        kern._gather_rows(0, nj + 1, ni, nj, *a)
 
     @numba.njit(cache=False)
     def move_pass(ni, nj, *a):
-        for j in range(nj + 1):
-            kern._move_row(u(j), u(ni), j < nj, *a)
+        kern._move_rows(kern._U0, u(nj + 1), u(nj), u(ni), *a)
 
     @numba.njit(cache=False)
     def kinematics_pass(ni, nj, *a):
-        for j in range(nj):
-            kern._kinematics_run(u(j), u(ni), kern._U0, u(ni), *a)
+        kern._kinematics_run(kern._U0, u(nj), u(ni), kern._vector_runs(kern._U0, u(ni)), *a)
 
     @numba.njit(cache=False)
     def state_pass(ni, nj, *a):
-        for j in range(nj):
-            kern._state_run(u(j), u(ni), *a)
+        kern._state_run(kern._U0, u(nj), u(ni), *a)
 
     @numba.njit(cache=False)
     def response_pass(ni, nj, *a):
-        for j in range(nj):
-            kern._response_run(u(j), u(ni), *a)
+        kern._response_run(kern._U0, u(nj), u(ni), *a)
 
     return {"corner": corner_pass, "corner_interior": corner_pass_interior,
             "corner_first_order": corner_pass_first_order, "gather": gather_pass,

@@ -85,13 +85,14 @@ def test_openmp_threads_wait_passively_unless_the_user_says_otherwise(given, exp
     assert out.stdout.strip() == expected
 
 
-@pytest.mark.parametrize("nj", [1, 2, 3])
-@pytest.mark.parametrize("ni", [1, 2, 3, 4, 5, 6, 7, 9, 13])
+@pytest.mark.parametrize("nj", [1, 2, 3, 5])
+@pytest.mark.parametrize("ni", [1, 2, 3, 4, 5, 6, 7, 9, 13, 14, 15, 17])
 def test_rows_cut_into_runs_give_what_each_cell_alone_gives(ni, nj):
     """A row of corner terms is one vectorised run (its first and last cells included) cut
-    into whole vectors of four plus the last four again (kernels._vector_runs), and the
-    interior nodes of a row likewise: every cell and node must come out as when it is
-    computed alone, for row lengths with every remainder."""
+    into whole vectors (four or eight doubles, the machine's: kernels._VECTOR_WIDTH) plus the
+    last vector again (kernels._vector_runs), the rows between the grid's first and last in
+    one call, and the interior nodes of a row likewise: every cell and node must come out as
+    when it is computed alone, for row lengths with every remainder of either width."""
     rng = np.random.default_rng(ni * 10 + nj)
     n, nn = ni * nj, (ni + 1) * (nj + 1)
     i, j = np.arange(nn) % (ni + 1), np.arange(nn) // (ni + 1)
@@ -118,15 +119,17 @@ def test_rows_cut_into_runs_give_what_each_cell_alone_gives(ni, nj):
     soil = mat[kern.EOS_KIND] == kern.EOS_GRIGORYAN
     for c in range(n):
         ci, cj = c % ni, c // ni
-        kern._corner_run(U(cj), U(ni), U(ci), U(ci + 1), c > 0, c < n - 1, cj > 0,
-                         cj < nj - 1, True, True, soil, mat[kern.ADIABAT_INTERCEPT],
+        kern._corner_run(U(cj), U(cj + 1), U(ni), ((U(ci), U(ci + 1)), (U(ci + 1), U(ci + 1))),
+                         c > 0, c < n - 1, cj > 0, cj < nj - 1, True, True, soil,
+                         mat[kern.ADIABAT_INTERCEPT],
                          mat[kern.ADIABAT_SLOPE], node_r, node_z, *cells[:6], *cells[6:9],
                          rho, rho_star, *prev, expected)
     np.testing.assert_array_equal(corner, expected)
     nodes = [np.zeros(nn) for _ in range(9)]
     for nd in range(nn):
         ndi, ndj = nd % (ni + 1), nd // (ni + 1)
-        kern._gather_run(U(ndj), U(ni), U(ndi), U(ndi + 1), ndj, nj, expected, *bc, *nodes)
+        kern._gather_run(U(ndj), U(ndj + 1), U(ni), U(nj), U(ndi), U(ndi + 1), U(1), expected,
+                         *bc, *nodes)
     for got, want in zip(outs, nodes, strict=True):
         np.testing.assert_array_equal(got, want)
     assert np.all(np.isfinite(corner)) and np.any(corner != 0.0)

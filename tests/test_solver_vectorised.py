@@ -43,13 +43,19 @@ def _compiled_afresh(py_func, *args):
     return fresh
 
 
-def _move_row_args(s):
+def _move_rows_args(s):
     nn, n = s["nn"], s["n"]
-    return (U(1), U(s["ni"]), True, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn), 1e-7,
+    return (U(0), U(2), U(1), U(s["ni"]), np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn),
+            1e-7,
             True, np.zeros(nn), np.zeros(nn), *[np.zeros(n) for _ in range(5)])
 
 
 U = np.uint64
+
+
+def _runs(start, end):
+    """The two runs ``(start, end)`` a row function takes (kernels._vector_runs): one here."""
+    return (U(start), U(end)), (U(end), U(end))
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +72,8 @@ def test_corner_run_is_vectorised(small):
         pytest.skip("no AVX2 on this machine")
     s = small
     one, nn = s["one"], s["nn"]
-    args = (U(1), U(s["ni"]), U(1), U(s["ni"] - 1), True, True, True, True, True, True, True,
+    args = (U(1), U(2), U(s["ni"]), _runs(1, s["ni"] - 1), True, True, True, True, True, True,
+            True,
             455.0, 2.3, np.ones(nn), np.ones(nn), one, one, one, one, one, one, one, one, one,
             one, one, np.zeros(nn), np.zeros(nn), np.zeros((4, 5, s["n"])))
     assert _packed_divisions(kern._corner_run.py_func, *args) > 0
@@ -81,7 +88,7 @@ def test_one_step_fluxes_run_is_vectorised(small):
 
     s = small
     one, nn, n = s["one"], s["nn"], s["n"]
-    run = (U(1), U(s["ni"]), U(1), U(s["ni"] - 1), True, True, True, True)
+    run = (U(1), U(2), U(s["ni"]), _runs(1, s["ni"] - 1), True, True, True, True)
     opts = (1e-7, True, True, True, 7.5e6, False, 455.0, 2.3)
     args = (run, opts, np.ones(nn), np.ones(nn), np.zeros(nn), np.zeros(nn),
             *[one] * 13, *[np.zeros(n) for _ in range(5)], np.zeros((4, 5, n)))
@@ -93,7 +100,7 @@ def test_cell_kinematics_pass_is_vectorised(small):
         pytest.skip("no AVX2 on this machine")
     s = small
     one, nn, n = s["one"], s["nn"], s["n"]
-    kin = (U(1), U(s["ni"]), U(0), U(s["ni"]), True, 1e-7, np.ones(nn), np.ones(nn), one,
+    kin = (U(1), U(2), U(s["ni"]), _runs(0, s["ni"]), True, 1e-7, np.ones(nn), np.ones(nn), one,
            one, one, one, one, np.ones((4, 5, n)), np.zeros(nn), np.zeros(nn), one, one, one,
            one, one, *[np.zeros(n) for _ in range(9)])
     assert _packed_divisions(kern._kinematics_run.py_func, *kin) > 0
@@ -108,10 +115,10 @@ def test_node_and_geometry_loops_are_vectorised(small):
         pytest.skip("no AVX2 on this machine")
     s = small
     nn, n = s["nn"], s["n"]
-    gather = (U(1), U(s["ni"]), U(1), U(s["ni"]), np.ones((4, 5, n)),
+    gather = (U(1), U(2), U(s["ni"]), _runs(1, s["ni"]), np.ones((4, 5, n)),
               np.zeros(nn, dtype=np.int8), *[np.zeros(nn) for _ in range(13)])
     assert _packed_divisions(kern._gather_interior_run.py_func, *gather) > 0
-    assert _packed_divisions(kern._move_row.py_func, *_move_row_args(s)) > 0
+    assert _packed_divisions(kern._move_rows.py_func, *_move_rows_args(s)) > 0
 
 
 def test_row_functions_declare_their_arrays_noalias(small):
@@ -119,9 +126,9 @@ def test_row_functions_declare_their_arrays_noalias(small):
     without it rows shorter than about 60 to 100 cells run the scalar loop)."""
     if not kern._ROW_NOALIAS:
         pytest.skip("this numba has no noalias flag: the kernels run without it")
-    fresh = _compiled_afresh(kern._move_row.py_func, *_move_row_args(small))
+    fresh = _compiled_afresh(kern._move_rows.py_func, *_move_rows_args(small))
     ir = fresh.inspect_llvm(fresh.signatures[0])
     define = next(line for line in ir.splitlines()
-                  if line.startswith("define") and "_move_row" in line)
+                  if line.startswith("define") and "_move_rows" in line)
     # the data pointers of the eleven arrays (besides the return and exception pointers)
     assert define.count("noalias") >= 2 + 11

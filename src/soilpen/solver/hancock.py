@@ -30,7 +30,7 @@ are those of t^n (they only weight the upwinding).
 
 One pass computes all of it: for each cell the slopes, the half-step state and, from them, the
 corner terms (``kernels._corner_terms``, the midpoint cycle's own arithmetic), then the node
-solve (``kernels._gather_row``). Writing the half-step state and the slopes out for a second
+solve (``kernels._gather_rows``). Writing the half-step state and the slopes out for a second
 pass to read cost 37 ns per cell of the 185 of a cycle (m = 40, one thread). Pure kernels:
 arrays in, arrays out, the same structure as ``kernels._corner_run`` (one run of cells per row
 with constant neighbour offsets, so that LLVM vectorises it).
@@ -51,7 +51,7 @@ from soilpen.solver.kernels import (
     _U2,
     _cell_slopes,
     _corner_terms,
-    _gather_row,
+    _gather_rows,
     _hoop_strain_rate,
     _quad_area_volume,
     _serial_twin,
@@ -101,145 +101,176 @@ def one_step_fluxes(ni, nj, n_blocks, half_dt, axisymmetric, second_order, mat, 
                 nd = row + i
                 o_r[nd] = node_r[nd] + half_dt * prev_vel_r[nd]
                 o_z[nd] = node_z[nd] + half_dt * prev_vel_z[nd]
-        for j in range(j0, j1):
-            _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner)
+        _one_step_rows(j0, j1, ni, nj, opts, nodes, cells, outs, corner)
         # the node rows whose cells are all in this block (kernels.nodal_fluxes)
-        for j in range(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1):
-            _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        _gather_rows(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1, ni, nj, corner,
+                     bc_kind, bc_nr, bc_nz, bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r,
+                     vel_z, force_r, force_z)
     for blk in prange(1, nb):
-        _gather_row(blk * nj // nb, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        j = blk * nj // nb
+        _gather_rows(j, j + 1, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                     m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _one_step_rows(j0, j1, ni, nj, opts, nodes, cells, outs, corner):
+    """The cell rows ``j0 <= j < j1`` of :func:`one_step_fluxes`: the grid's first and last
+    rows one by one (:func:`_one_step_row`), the rows between them in one call of the row
+    function (``kernels._corner_rows`` says why)."""
+    ja = j0
+    jb = j1
+    if ja == 0 and jb > 0:
+        _one_step_row(0, ni, nj, opts, nodes, cells, outs, corner)
+        ja = 1
+    last = jb == nj and jb > ja
+    if last:
+        jb = nj - 1
+    if jb > ja:
+        nu = _U(ni)
+        _one_step_call((_U(ja), _U(jb), nu, _vector_runs(_U0, nu), True, True, True, True),
+                       opts, nodes, cells, outs, corner)
+    if last:
+        _one_step_row(nj - 1, ni, nj, opts, nodes, cells, outs, corner)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner):
-    """Row ``j`` of :func:`one_step_fluxes`, cut into runs as ``kernels._corner_row`` cuts it
-    (one run whose first and last cells read across the row's end and ignore what they read;
-    the grid's first and last cells alone)."""
+    """Row ``j`` of :func:`one_step_fluxes`, any row, cut into runs as ``kernels._corner_row``
+    cuts it (one run whose first and last cells read across the row's end and ignore what they
+    read; the grid's first and last cells alone)."""
     nu = _U(ni)
     has_d = j > 0
     has_u = j < nj - 1
     ju = _U(j)
+    end = ju + _U1
     lo = _U1 if j == 0 else _U0
     hi = nu - _U1 if j == nj - 1 else nu
+    if lo > _U0:
+        _one_step_call((ju, end, nu, ((_U0, _U1), (_U1, _U1)), False, ni > 1 or nj > 1, has_d,
+                        has_u), opts, nodes, cells, outs, corner)
+    if lo < hi:
+        _one_step_call((ju, end, nu, _vector_runs(lo, hi), True, True, has_d, has_u), opts,
+                       nodes, cells, outs, corner)
+    if hi < nu and hi >= lo:
+        _one_step_call((ju, end, nu, ((hi, nu), (nu, nu)), ju * nu + hi > _U0, False, has_d,
+                        has_u), opts, nodes, cells, outs, corner)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _one_step_call(run, opts, nodes, cells, outs, corner):
+    """:func:`_one_step_run` with the arrays out of their tuples (inlined by numba)."""
     node_r, node_z, prev_vel_r, prev_vel_z = nodes
     (u_r, u_z, s_rr, s_zz, s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, area,
      volume) = cells
     o_area, o_volume, o_s_rr, o_s_zz, o_p = outs
-    body, rest = _vector_runs(lo, hi)
-    first_read_r = ni > 1 or nj > 1
-    last_read_l = ju * nu + hi > _U0
-    # (start, end, read_l, read_r) of the runs; an empty run where there is none
-    runs = ((_U0, _U1 if lo > _U0 else _U0, False, first_read_r),
-            (body[0], body[1], True, True), (rest[0], rest[1], True, True),
-            (hi, nu if (hi < nu and hi >= lo) else hi, last_read_l, False))
-    for start, end, read_l, read_r in runs:
-        if start < end:
-            _one_step_run((ju, nu, start, end, read_l, read_r, has_d, has_u), opts, node_r,
-                          node_z, prev_vel_r, prev_vel_z, u_r, u_z, s_rr, s_zz, s_rz, p, rho,
-                          rho_star, z_long, z_shear, shear_strength, area, volume, o_area,
-                          o_volume, o_s_rr, o_s_zz, o_p, corner)
+    _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s_rr, s_zz, s_rz,
+                  p, rho, rho_star, z_long, z_shear, shear_strength, area, volume, o_area,
+                  o_volume, o_s_rr, o_s_zz, o_p, corner)
 
 
 @numba.njit(**_ROW_JIT)
 def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s_rr, s_zz,
                   s_rz, p, rho, rho_star, z_long, z_shear, shear_strength, area, volume, o_area,
                   o_volume, o_s_rr, o_s_zz, o_p, corner):
-    """Cells ``i_start <= i < i_end`` of row ``ju`` (:func:`_one_step_row`), ``run`` =
-    (ju, nu, i_start, i_end, read_l, read_r, has_d, has_u). The arrays are arguments of their
+    """Cells ``start <= i < end`` of each run of ``runs`` (two) of the rows
+    ``j_lo <= ju < j_hi`` (:func:`_one_step_row`), ``run`` =
+    (j_lo, j_hi, nu, runs, read_l, read_r, has_d, has_u). The arrays are arguments of their
     own, not in tuples, so that they are declared ``noalias`` (kernels._row_jit_options): in a
     tuple they are not, and LLVM guards the loop with run-time overlap checks that keep rows
     shorter than about 100 cells scalar."""
-    ju, nu, i_start, i_end, read_l, read_r, has_d, has_u = run
+    j_lo, j_hi, nu, runs, read_l, read_r, has_d, has_u = run
     half_dt, axisymmetric, second_order, soil, cinf2, hydrodynamic, a_ad, b_ad = opts
     off_l = _U1 if read_l else _U0
     off_r = _U1 if read_r else _U0
     off_d = nu if has_d else _U0
     off_u = nu if has_u else _U0
-    for i in range(i_start, i_end):
-        c = ju * nu + i
-        has_l = i > _U0
-        has_r = i < nu - _U1
-        cl = c - off_l
-        cr_ = c + off_r
-        cd = c - off_d
-        cu = c + off_u
-        n0 = ju * (nu + _U1) + i
-        n1 = n0 + _U1
-        n2 = n0 + nu + _U2
-        n3 = n0 + nu + _U1
-        r0 = node_r[n0]
-        r1 = node_r[n1]
-        r2 = node_r[n2]
-        r3 = node_r[n3]
-        z0 = node_z[n0]
-        z1 = node_z[n1]
-        z2 = node_z[n2]
-        z3 = node_z[n3]
-        v0r = prev_vel_r[n0]
-        v1r = prev_vel_r[n1]
-        v2r = prev_vel_r[n2]
-        v3r = prev_vel_r[n3]
-        v0z = prev_vel_z[n0]
-        v1z = prev_vel_z[n1]
-        v2z = prev_vel_z[n2]
-        v3z = prev_vel_z[n3]
-        pc = p[c]
-        srr0 = s_rr[c]
-        szz0 = s_zz[c]
-        srz0 = s_rz[c]
-        ur0 = u_r[c]
-        uz0 = u_z[c]
-        # the limited logical slopes the midpoint cycle's corner terms take
-        slopes = _cell_slopes(
-            has_l, has_r, has_d, has_u, second_order,
-            (ur0, u_r[cl], u_r[cr_], u_r[cd], u_r[cu]),
-            (uz0, u_z[cl], u_z[cr_], u_z[cd], u_z[cu]),
-            (srr0, s_rr[cl], s_rr[cr_], s_rr[cd], s_rr[cu]),
-            (szz0, s_zz[cl], s_zz[cr_], s_zz[cd], s_zz[cu]),
-            (srz0, s_rz[cl], s_rz[cr_], s_rz[cd], s_rz[cu]),
-            (pc, p[cl], p[cr_], p[cd], p[cu]))
-        rc = rho[c]
-        zl = z_long[c]
-        zs = z_shear[c]
-        tau = shear_strength[c]
-        # the hoop strain rate as the cell update takes it: the r-weighted volume rate of the
-        # node velocities less their planar divergence (docs/solver.md, "The one-step cycle":
-        # the cell's own u_r / r made the cells next to the axis unstable from cfl 0.6)
-        a_n = area[c]
-        v_n = volume[c]
-        g_rr, _, _, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r,
-                                              v3r, v0z, v1z, v2z, v3z, a_n)
-        hoop_rate = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
-                                       v0z, v1z, v2z, v3z, v_n, g_rr, g_zz)
-                     if axisymmetric else 0.0)
-        ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
-            half_dt, axisymmetric, soil, cinf2, hydrodynamic,
-            (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, a_n / v_n, hoop_rate),
-            slopes, (r0, r1, r2, r3, z0, z1, z2, z3))
-        o_s_rr[c] = hrr
-        o_s_zz[c] = hzz
-        o_p[c] = ph
-        # the cell at the half-step nodes: the flux geometry of the cycle
-        r0h = r0 + half_dt * v0r
-        r1h = r1 + half_dt * v1r
-        r2h = r2 + half_dt * v2r
-        r3h = r3 + half_dt * v3r
-        z0h = z0 + half_dt * v0z
-        z1h = z1 + half_dt * v1z
-        z2h = z2 + half_dt * v2z
-        z3h = z3 + half_dt * v3z
-        a_h, v_h = _quad_area_volume(r0h, r1h, r2h, r3h, z0h, z1h, z2h, z3h, axisymmetric)
-        o_area[c] = a_h
-        o_volume[c] = v_h
-        res = _corner_terms(
-            axisymmetric, soil, a_ad, b_ad, hur, huz, hrr - ph, hzz - ph, hrz,
-            slopes, (zl, zs, rc, rho_star[c], tau), (r0h, r1h, r2h, r3h), (z0h, z1h, z2h, z3h),
-            (v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z))
-        for k in range(4):
-            for q in range(5):
-                corner[k, q, c] = res[5 * k + q]
+    for ju in range(j_lo, j_hi):
+        for i_start, i_end in runs:
+            for i in range(i_start, i_end):
+                c = ju * nu + i
+                has_l = i > _U0
+                has_r = i < nu - _U1
+                cl = c - off_l
+                cr_ = c + off_r
+                cd = c - off_d
+                cu = c + off_u
+                n0 = ju * (nu + _U1) + i
+                n1 = n0 + _U1
+                n2 = n0 + nu + _U2
+                n3 = n0 + nu + _U1
+                r0 = node_r[n0]
+                r1 = node_r[n1]
+                r2 = node_r[n2]
+                r3 = node_r[n3]
+                z0 = node_z[n0]
+                z1 = node_z[n1]
+                z2 = node_z[n2]
+                z3 = node_z[n3]
+                v0r = prev_vel_r[n0]
+                v1r = prev_vel_r[n1]
+                v2r = prev_vel_r[n2]
+                v3r = prev_vel_r[n3]
+                v0z = prev_vel_z[n0]
+                v1z = prev_vel_z[n1]
+                v2z = prev_vel_z[n2]
+                v3z = prev_vel_z[n3]
+                pc = p[c]
+                srr0 = s_rr[c]
+                szz0 = s_zz[c]
+                srz0 = s_rz[c]
+                ur0 = u_r[c]
+                uz0 = u_z[c]
+                # the limited logical slopes the midpoint cycle's corner terms take
+                slopes = _cell_slopes(
+                    has_l, has_r, has_d, has_u, second_order,
+                    (ur0, u_r[cl], u_r[cr_], u_r[cd], u_r[cu]),
+                    (uz0, u_z[cl], u_z[cr_], u_z[cd], u_z[cu]),
+                    (srr0, s_rr[cl], s_rr[cr_], s_rr[cd], s_rr[cu]),
+                    (szz0, s_zz[cl], s_zz[cr_], s_zz[cd], s_zz[cu]),
+                    (srz0, s_rz[cl], s_rz[cr_], s_rz[cd], s_rz[cu]),
+                    (pc, p[cl], p[cr_], p[cd], p[cu]))
+                rc = rho[c]
+                zl = z_long[c]
+                zs = z_shear[c]
+                tau = shear_strength[c]
+                # the hoop strain rate as the cell update takes it: the r-weighted volume
+                # rate of the node velocities less their planar divergence (docs/solver.md,
+                # "The one-step cycle": the cell's own u_r / r made the cells next to the axis
+                # unstable from cfl 0.6)
+                a_n = area[c]
+                v_n = volume[c]
+                g_rr, _, _, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r,
+                                                      v3r, v0z, v1z, v2z, v3z, a_n)
+                hoop_rate = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
+                                               v0z, v1z, v2z, v3z, v_n, g_rr, g_zz)
+                             if axisymmetric else 0.0)
+                ph, hrr, hzz, hrz, hur, huz = _half_step_cell(
+                    half_dt, axisymmetric, soil, cinf2, hydrodynamic,
+                    (ur0, uz0, srr0, szz0, srz0, pc, rc, zl, zs, tau, a_n / v_n, hoop_rate),
+                    slopes, (r0, r1, r2, r3, z0, z1, z2, z3))
+                o_s_rr[c] = hrr
+                o_s_zz[c] = hzz
+                o_p[c] = ph
+                # the cell at the half-step nodes: the flux geometry of the cycle
+                r0h = r0 + half_dt * v0r
+                r1h = r1 + half_dt * v1r
+                r2h = r2 + half_dt * v2r
+                r3h = r3 + half_dt * v3r
+                z0h = z0 + half_dt * v0z
+                z1h = z1 + half_dt * v1z
+                z2h = z2 + half_dt * v2z
+                z3h = z3 + half_dt * v3z
+                a_h, v_h = _quad_area_volume(r0h, r1h, r2h, r3h, z0h, z1h, z2h, z3h, axisymmetric)
+                o_area[c] = a_h
+                o_volume[c] = v_h
+                res = _corner_terms(
+                    axisymmetric, soil, a_ad, b_ad, hur, huz, hrr - ph, hzz - ph, hrz,
+                    slopes, (zl, zs, rc, rho_star[c], tau), (r0h, r1h, r2h, r3h),
+                    (z0h, z1h, z2h, z3h),
+                    (v0r, v0z, v1r, v1z, v2r, v2z, v3r, v3z))
+                for k in range(4):
+                    for q in range(5):
+                        corner[k, q, c] = res[5 * k + q]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")

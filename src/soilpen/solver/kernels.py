@@ -108,22 +108,77 @@ _U = np.uint64
 _U0 = np.uint64(0)
 _U1 = np.uint64(1)
 _U2 = np.uint64(2)
-_U4 = np.uint64(4)
+
+
+
+_PROBE_LOOP_IR = r"""
+define void @soilpen_vector_width_probe(ptr noalias nocapture readonly %a,
+                                        ptr noalias nocapture %b, i64 %n) {
+entry:
+  %any = icmp sgt i64 %n, 0
+  br i1 %any, label %loop, label %exit
+loop:
+  %i = phi i64 [0, %entry], [%next, %loop]
+  %pa = getelementptr inbounds double, ptr %a, i64 %i
+  %x = load double, ptr %pa, align 8
+  %y = fmul double %x, 3.0
+  %pb = getelementptr inbounds double, ptr %b, i64 %i
+  store double %y, ptr %pb, align 8
+  %next = add nuw nsw i64 %i, 1
+  %more = icmp slt i64 %next, %n
+  br i1 %more, label %loop, label %exit
+exit:
+  ret void
+}
+"""
+
+
+def _loop_vector_width() -> int:
+    """Doubles per vector in numba's vectorised loops on this machine: 8 where LLVM's tuning
+    for the target CPU uses 512-bit registers (AVX-512 on Zen 4 and 5), else 4 (AVX2; also
+    Intel's AVX-512 CPUs, which LLVM tunes to prefer 256 bits). Found by compiling a one-line
+    loop with numba's own target machine (16 ms): the width is a property of LLVM's tuning,
+    which the CPU's feature list does not show. It sets only how rows are cut into runs
+    (:func:`_vector_runs`), never a result."""
+    try:
+        from numba.core.registry import cpu_target
+
+        machine = cpu_target.target_context.codegen()._tm
+        module = llvm.parse_assembly(_PROBE_LOOP_IR)
+        tuning = llvm.create_pipeline_tuning_options(3)
+        tuning.loop_vectorization = True
+        builder = llvm.create_pass_builder(machine, tuning)
+        builder.getModulePassManager().run(module, builder)
+        return 8 if "zmm" in machine.emit_assembly(module) else 4
+    except Exception:  # pragma: no cover - other numba or llvmlite internals, other targets
+        return 4
+
+
+# Whole vectors of a row loop, and the shortest remainder worth a second run of one whole
+# vector (the overlap computed twice, :func:`_vector_runs`): two cells on either width. On Zen 5
+# (AVX-512) a remainder cell costs about 80 ns in LLVM's scalar epilogue and one vector of eight
+# about 140 ns inside a row function's loop (2026-12-24: in-process A/B of the one-step cycle on
+# the identification's grid, a threshold of two cells 0.90 times the time with five); on Zen 2
+# (AVX2), runs of one to four cells cost 226, 375, 565 and 328 ns, the last one vector.
+_VECTOR_WIDTH = _loop_vector_width()
+_VW = np.uint64(_VECTOR_WIDTH)
+_VW_REMAINDER = _U2
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _vector_runs(lo, hi):
     """The run ``lo <= i < hi`` of a vectorised row loop as two runs ``(start, end)``: whole
-    vectors of four, then the last four again where the remainder is two or three cells
-    (otherwise the second run is empty and the first keeps LLVM's scalar remainder). The cells
-    of the overlap are computed twice with the same numbers, which is cheaper than the scalar
-    remainder: at m = 20 (Zen 2, AVX2) a run of the corner terms costs 226, 375 and 565 ns for
-    one, two and three cells (scalar) and 328 ns for four (one vector). Only for loops whose
-    writes do not feed their own reads."""
-    body = (hi - lo) // _U4 * _U4
-    if body == _U0 or hi - lo - body < _U2:
+    vectors (``_VW`` cells, the loops' vector width on this machine), then the last whole
+    vector again where the remainder is at least ``_VW_REMAINDER`` cells (otherwise the second
+    run is empty and the first keeps LLVM's scalar remainder). The cells of the overlap are
+    computed twice with the same numbers, which is cheaper than the scalar remainder. A run of
+    fewer cells than a vector stays one scalar run. Only for loops whose writes do not feed
+    their own reads. The width changes how a row is cut, never a result
+    (tests/test_solver_blocks.py)."""
+    body = (hi - lo) // _VW * _VW
+    if body == _U0 or hi - lo - body < _VW_REMAINDER:
         return (lo, hi), (hi, hi)
-    return (lo, lo + body), (hi - _U4, hi)
+    return (lo, lo + body), (hi - _VW, hi)
 
 BC_FREE = 0
 BC_SLIP = 1
@@ -195,37 +250,38 @@ def cell_geometry(node_r, node_z, ni, n_cells, axisymmetric,
 
 
 @numba.njit(**_ROW_JIT)
-def _move_row(ju, nu, with_cells, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
-              area, volume, centre_r, centre_z, size):
-    """Move node row ``ju`` (``x = x0 + dt U``) and (``with_cells``) compute the
-    :func:`cell_geometry` of cell row ``ju`` at the moved nodes; loops with affine addresses and
-    no calls, which LLVM vectorises.
+def _move_rows(j_lo, j_hi, j_cells, nu, r0, z0, vel_r, vel_z, dt, axisymmetric, r_out, z_out,
+               area, volume, centre_r, centre_z, size):
+    """Move the node rows ``j_lo <= ju < j_hi`` (``x = x0 + dt U``) and compute the
+    :func:`cell_geometry` of the cell rows ``ju < j_cells`` among them at the moved nodes;
+    loops with affine addresses and no calls, which LLVM vectorises.
 
     The cells take the moved positions of their four nodes recomputed with the same operation
     (``x0 + dt U``, bit-identical) rather than reading node row ``ju + 1``, which another thread
     may be moving (:func:`advance_cells`)."""
-    row = ju * (nu + _U1)
-    for i in range(nu + _U1):
-        nd = row + i
-        r_out[nd] = r0[nd] + dt * vel_r[nd]
-        z_out[nd] = z0[nd] + dt * vel_z[nd]
-    if not with_cells:
-        return
-    for i in range(nu):
-        c = ju * nu + i
-        n0 = row + i
-        n1 = n0 + _U1
-        n2 = n0 + nu + _U2
-        n3 = n0 + nu + _U1
-        a, vol, cr, cz, h = _quad_geometry(
-            r0[n0] + dt * vel_r[n0], r0[n1] + dt * vel_r[n1], r0[n2] + dt * vel_r[n2],
-            r0[n3] + dt * vel_r[n3], z0[n0] + dt * vel_z[n0], z0[n1] + dt * vel_z[n1],
-            z0[n2] + dt * vel_z[n2], z0[n3] + dt * vel_z[n3], axisymmetric)
-        area[c] = a
-        volume[c] = vol
-        centre_r[c] = cr
-        centre_z[c] = cz
-        size[c] = h
+    for ju in range(j_lo, j_hi):
+        row = ju * (nu + _U1)
+        for i in range(nu + _U1):
+            nd = row + i
+            r_out[nd] = r0[nd] + dt * vel_r[nd]
+            z_out[nd] = z0[nd] + dt * vel_z[nd]
+        if ju >= j_cells:
+            continue
+        for i in range(nu):
+            c = ju * nu + i
+            n0 = row + i
+            n1 = n0 + _U1
+            n2 = n0 + nu + _U2
+            n3 = n0 + nu + _U1
+            a, vol, cr, cz, h = _quad_geometry(
+                r0[n0] + dt * vel_r[n0], r0[n1] + dt * vel_r[n1], r0[n2] + dt * vel_r[n2],
+                r0[n3] + dt * vel_r[n3], z0[n0] + dt * vel_z[n0], z0[n1] + dt * vel_z[n1],
+                z0[n2] + dt * vel_z[n2], z0[n3] + dt * vel_z[n3], axisymmetric)
+            area[c] = a
+            volume[c] = vol
+            centre_r[c] = cr
+            centre_z[c] = cz
+            size[c] = h
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -403,8 +459,8 @@ def nodal_fluxes(ni, nj, n_blocks, node_r, node_z, axisymmetric, u_r, u_z, s_rr,
                  z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
                  prev_vel_z, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                  m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """The corner terms of every cell (:func:`_corner_row`) and, from them, the solution of
-    every node (:func:`_gather_row`).
+    """The corner terms of every cell (:func:`_corner_rows`) and, from them, the solution of
+    every node (:func:`_gather_rows`).
 
     For corner k of cell c, ``corner[k, :, c] = (M_rr, M_rz, M_zz, b_r, b_z)`` with the corner
     impedance matrix ``M_pc`` and ``b_pc = M_pc U_c(x_p) - sigma_c(x_p) C_pc``; the velocity and
@@ -430,25 +486,57 @@ def nodal_fluxes(ni, nj, n_blocks, node_r, node_z, axisymmetric, u_r, u_z, s_rr,
     for blk in prange(nb):
         j0 = blk * nj // nb
         j1 = (blk + 1) * nj // nb
-        for j in range(j0, j1):
-            _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz,
-                        p, z_long, z_shear, shear_strength, second_order, rho, rho_star, mat,
-                        prev_vel_r, prev_vel_z, corner)
+        _corner_rows(j0, j1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz,
+                     s_rz, p, z_long, z_shear, shear_strength, second_order, rho, rho_star,
+                     mat, prev_vel_r, prev_vel_z, corner)
         # the node rows whose cells are all in this block
-        for j in range(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1):
-            _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        _gather_rows(j0 if j0 == 0 else j0 + 1, j1 + 1 if j1 == nj else j1, ni, nj, corner,
+                     bc_kind, bc_nr, bc_nz, bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r,
+                     vel_z, force_r, force_z)
     # the node rows between two blocks
     for blk in prange(1, nb):
-        _gather_row(blk * nj // nb, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        j = blk * nj // nb
+        _gather_rows(j, j + 1, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                     m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _corner_rows(j0, j1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
+                 z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
+                 prev_vel_z, corner):
+    """Corner terms of the cell rows ``j0 <= j < j1`` (:func:`nodal_fluxes`): the grid's first
+    and last rows one by one (:func:`_corner_row`), the rows between them in one call of the
+    row function. A call costs about 180 ns before its first cell (Zen 5; its two hundred
+    arguments), as much as two cells: one call a row and run cost 4-6 ns per cell at 50-100
+    cells a row (docs/solver.md, "Performance")."""
+    ja = j0
+    jb = j1
+    if ja == 0 and jb > 0:
+        _corner_row(0, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
+                    z_long, z_shear, shear_strength, second_order, rho, rho_star, mat,
+                    prev_vel_r, prev_vel_z, corner)
+        ja = 1
+    last = jb == nj and jb > ja
+    if last:
+        jb = nj - 1
+    if jb > ja:
+        nu = _U(ni)
+        _corner_run(_U(ja), _U(jb), nu, _vector_runs(_U0, nu), True, True, True, True,
+                    axisymmetric, second_order, mat[EOS_KIND] == EOS_GRIGORYAN,
+                    mat[ADIABAT_INTERCEPT], mat[ADIABAT_SLOPE], node_r, node_z, u_r, u_z,
+                    s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
+                    prev_vel_r, prev_vel_z, corner)
+    if last:
+        _corner_row(nj - 1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz,
+                    p, z_long, z_shear, shear_strength, second_order, rho, rho_star, mat,
+                    prev_vel_r, prev_vel_z, corner)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
                 z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
                 prev_vel_z, corner):
-    """Corner terms of the cells of row ``j`` (:func:`nodal_fluxes`)."""
+    """Corner terms of the cells of row ``j`` (:func:`nodal_fluxes`), any row."""
     soil = mat[EOS_KIND] == EOS_GRIGORYAN
     a_ad = mat[ADIABAT_INTERCEPT]
     b_ad = mat[ADIABAT_SLOPE]
@@ -464,69 +552,72 @@ def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s
     has_d = j > 0
     has_u = j < nj - 1
     ju = _U(j)
+    rows_end = ju + _U1
     lo = _U1 if j == 0 else _U0  # cells before lo: offset 0 to the left
     hi = nu - _U1 if j == nj - 1 else nu  # cells from hi on: offset 0 to the right
     if lo > _U0:
-        _corner_run(ju, nu, _U0, _U1, False, ni > 1 or nj > 1, has_d, has_u, axisymmetric,
-                    second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
-                    s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
-                    prev_vel_z, corner)
-    for start, end in _vector_runs(lo, hi):
-        if start < end:
-            _corner_run(ju, nu, start, end, True, True, has_d, has_u, axisymmetric,
-                        second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
-                        s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
-                        prev_vel_z, corner)
+        _corner_run(ju, rows_end, nu, ((_U0, _U1), (_U1, _U1)), False, ni > 1 or nj > 1, has_d,
+                    has_u, axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
+                    u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
+                    prev_vel_r, prev_vel_z, corner)
+    if lo < hi:
+        _corner_run(ju, rows_end, nu, _vector_runs(lo, hi), True, True, has_d, has_u,
+                    axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z,
+                    s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
+                    prev_vel_r, prev_vel_z, corner)
     if hi < nu and hi >= lo:
-        _corner_run(ju, nu, hi, nu, ju * nu + hi > _U0, False, has_d, has_u, axisymmetric,
-                    second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz,
-                    s_rz, p, z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r,
-                    prev_vel_z, corner)
+        _corner_run(ju, rows_end, nu, ((hi, nu), (nu, nu)), ju * nu + hi > _U0, False, has_d,
+                    has_u, axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
+                    u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
+                    prev_vel_r, prev_vel_z, corner)
 
 
 @numba.njit(**_ROW_JIT)
-def _corner_run(ju, nu, i_start, i_end, read_l, read_r, has_d, has_u, axisymmetric,
+def _corner_run(j_lo, j_hi, nu, runs, read_l, read_r, has_d, has_u, axisymmetric,
                 second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z, s_rr, s_zz, s_rz, p,
                 z_long, z_shear, shear_strength, rho, rho_star, prev_vel_r, prev_vel_z, corner):
-    """Corner terms of the cells ``i_start <= i < i_end`` of row ``ju``. The left and right
-    neighbours are read at c - 1 and c + 1 where ``read_l`` and ``read_r`` (the run does not
-    hold the grid's first or last cell; otherwise at c), and used where they are in the row
-    (i > 0, i < ni - 1). All array reads and writes are here and the per-cell arithmetic
-    (:func:`_corner_cell`) takes and returns numbers only."""
+    """Corner terms of the cells ``start <= i < end`` of each run ``(start, end)`` of
+    ``runs`` (two) of the rows ``j_lo <= ju < j_hi``. The left and right neighbours are read
+    at c - 1 and c + 1 where ``read_l`` and ``read_r`` (the run does not hold the grid's first
+    or last cell; otherwise at c), and used where they are in the row (i > 0, i < ni - 1). All
+    array reads and writes are here and the per-cell arithmetic (:func:`_corner_cell`) takes
+    and returns numbers only."""
     off_l = _U1 if read_l else _U0
     off_r = _U1 if read_r else _U0
     off_d = nu if has_d else _U0
     off_u = nu if has_u else _U0
-    for i in range(i_start, i_end):
-        c = ju * nu + i
-        has_l = i > _U0
-        has_r = i < nu - _U1
-        cl = c - off_l
-        cr_ = c + off_r
-        cd = c - off_d
-        cu = c + off_u
-        n0 = ju * (nu + _U1) + i
-        n1 = n0 + _U1
-        n2 = n0 + nu + _U2
-        n3 = n0 + nu + _U1
-        # tuples: a call with more than ~30 arguments is compiled to CALL_FUNCTION_EX,
-        # which numba cannot inline
-        res = _corner_cell(
-            has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a_ad, b_ad,
-            (u_r[c], u_r[cl], u_r[cr_], u_r[cd], u_r[cu]),
-            (u_z[c], u_z[cl], u_z[cr_], u_z[cd], u_z[cu]),
-            (s_rr[c], s_rr[cl], s_rr[cr_], s_rr[cd], s_rr[cu]),
-            (s_zz[c], s_zz[cl], s_zz[cr_], s_zz[cd], s_zz[cu]),
-            (s_rz[c], s_rz[cl], s_rz[cr_], s_rz[cd], s_rz[cu]),
-            (p[c], p[cl], p[cr_], p[cd], p[cu]),
-            (z_long[c], z_shear[c], rho[c], rho_star[c], shear_strength[c]),
-            (node_r[n0], node_r[n1], node_r[n2], node_r[n3]),
-            (node_z[n0], node_z[n1], node_z[n2], node_z[n3]),
-            (prev_vel_r[n0], prev_vel_z[n0], prev_vel_r[n1], prev_vel_z[n1],
-             prev_vel_r[n2], prev_vel_z[n2], prev_vel_r[n3], prev_vel_z[n3]))
-        for k in range(4):
-            for q in range(5):
-                corner[k, q, c] = res[5 * k + q]
+    for ju in range(j_lo, j_hi):
+        for i_start, i_end in runs:
+            for i in range(i_start, i_end):
+                c = ju * nu + i
+                has_l = i > _U0
+                has_r = i < nu - _U1
+                cl = c - off_l
+                cr_ = c + off_r
+                cd = c - off_d
+                cu = c + off_u
+                n0 = ju * (nu + _U1) + i
+                n1 = n0 + _U1
+                n2 = n0 + nu + _U2
+                n3 = n0 + nu + _U1
+                # tuples: a call with more than ~30 arguments is compiled to CALL_FUNCTION_EX,
+                # which numba cannot inline
+                res = _corner_cell(
+                    has_l, has_r, has_d, has_u, axisymmetric, second_order, soil, a_ad, b_ad,
+                    (u_r[c], u_r[cl], u_r[cr_], u_r[cd], u_r[cu]),
+                    (u_z[c], u_z[cl], u_z[cr_], u_z[cd], u_z[cu]),
+                    (s_rr[c], s_rr[cl], s_rr[cr_], s_rr[cd], s_rr[cu]),
+                    (s_zz[c], s_zz[cl], s_zz[cr_], s_zz[cd], s_zz[cu]),
+                    (s_rz[c], s_rz[cl], s_rz[cr_], s_rz[cd], s_rz[cu]),
+                    (p[c], p[cl], p[cr_], p[cd], p[cu]),
+                    (z_long[c], z_shear[c], rho[c], rho_star[c], shear_strength[c]),
+                    (node_r[n0], node_r[n1], node_r[n2], node_r[n3]),
+                    (node_z[n0], node_z[n1], node_z[n2], node_z[n3]),
+                    (prev_vel_r[n0], prev_vel_z[n0], prev_vel_r[n1], prev_vel_z[n1],
+                     prev_vel_r[n2], prev_vel_z[n2], prev_vel_r[n3], prev_vel_z[n3]))
+                for k in range(4):
+                    for q in range(5):
+                        corner[k, q, c] = res[5 * k + q]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -679,27 +770,36 @@ def _solve_node(mrr, mrz, mzz, br, bz, kind, nr, nz, bur, buz):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _gather_row(j, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """Sum the corner terms around each node of node row ``j`` and solve the node
-    (:func:`nodal_fluxes`). The interior nodes of a row, which have all four cells, go through a
-    loop without conditional loads (vectorised); the nodes on the edges of the grid through the
-    general one."""
+def _gather_rows(j_lo, j_hi, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                 m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
+    """Sum the corner terms around each node of the node rows ``j_lo <= j < j_hi`` and solve
+    the nodes (:func:`nodal_fluxes`). The interior nodes of the rows between the grid's first
+    and last node rows, which have all four cells, go through a loop without conditional loads
+    (vectorised); the nodes on the edges of the grid through the general one. Each kind of
+    node is one call for all the rows (:func:`_corner_rows` says why)."""
     nu = _U(ni)
-    ju = _U(j)
-    if 0 < j < nj and ni > 1:
-        _gather_run(ju, nu, _U0, _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        for start, end in _vector_runs(_U1, nu):
-            if start < end:
-                _gather_interior_run(ju, nu, start, end, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                                     bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r,
-                                     force_z)
-        _gather_run(ju, nu, nu, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                    bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-    else:
-        _gather_run(ju, nu, _U0, nu + _U1, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur,
-                    bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    nju = _U(nj)
+    ja = j_lo
+    jb = j_hi
+    if ja == 0 and jb > 0:
+        _gather_run(_U0, _U1, nu, nju, _U0, nu + _U1, _U1, corner, bc_kind, bc_nr, bc_nz,
+                    bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        ja = 1
+    last = jb == nj + 1 and jb > ja
+    if last:
+        jb = nj
+    if jb > ja:
+        # the first and last node of each row (nu apart), then the nodes between them
+        _gather_run(_U(ja), _U(jb), nu, nju, _U0, nu + _U1, nu, corner, bc_kind, bc_nr, bc_nz,
+                    bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+        if ni > 1:
+            _gather_interior_run(_U(ja), _U(jb), nu, _vector_runs(_U1, nu), corner, bc_kind,
+                                 bc_nr, bc_nz, bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r,
+                                 vel_z, force_r, force_z)
+    if last:
+        _gather_run(nju, nju + _U1, nu, nju, _U0, nu + _U1, _U1, corner, bc_kind, bc_nr,
+                    bc_nz, bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r,
+                    force_z)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -721,70 +821,78 @@ def _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
 
 
 @numba.njit(**_ROW_JIT)
-def _gather_interior_run(ju, nu, i_start, i_end, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+def _gather_interior_run(j_lo, j_hi, nu, runs, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
                          m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """Node solve of the nodes ``i_start <= i < i_end`` (within 1 <= i < ni) of an interior
-    node row ``ju``: the cells (i, j), (i-1, j), (i-1, j-1), (i, j-1) meet there at their local
-    nodes 0, 1, 2, 3; the sums are taken in the same order as in :func:`_gather_run`, so the
-    results are the same."""
-    row = ju * (nu + _U1)
-    for i in range(i_start, i_end):
-        nd = row + i
-        c0 = ju * nu + i
-        c1 = c0 - _U1
-        c2 = c0 - nu - _U1
-        c3 = c0 - nu
-        a0 = 0.0 + corner[0, 0, c0] + corner[1, 0, c1] + corner[2, 0, c2] + corner[3, 0, c3]
-        a1 = 0.0 + corner[0, 1, c0] + corner[1, 1, c1] + corner[2, 1, c2] + corner[3, 1, c3]
-        a2 = 0.0 + corner[0, 2, c0] + corner[1, 2, c1] + corner[2, 2, c2] + corner[3, 2, c3]
-        a3 = 0.0 + corner[0, 3, c0] + corner[1, 3, c1] + corner[2, 3, c2] + corner[3, 3, c3]
-        a4 = 0.0 + corner[0, 4, c0] + corner[1, 4, c1] + corner[2, 4, c2] + corner[3, 4, c3]
-        _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+    """Node solve of the nodes ``start <= i < end`` (within 1 <= i < ni) of each run of
+    ``runs`` of the interior node rows ``j_lo <= ju < j_hi``: the cells (i, j), (i-1, j),
+    (i-1, j-1), (i, j-1) meet there at their local nodes 0, 1, 2, 3; the sums are taken in the
+    same order as in :func:`_gather_run`, so the results are the same."""
+    for ju in range(j_lo, j_hi):
+        row = ju * (nu + _U1)
+        for i_start, i_end in runs:
+            for i in range(i_start, i_end):
+                nd = row + i
+                c0 = ju * nu + i
+                c1 = c0 - _U1
+                c2 = c0 - nu - _U1
+                c3 = c0 - nu
+                a0 = (0.0 + corner[0, 0, c0] + corner[1, 0, c1] + corner[2, 0, c2]
+                      + corner[3, 0, c3])
+                a1 = (0.0 + corner[0, 1, c0] + corner[1, 1, c1] + corner[2, 1, c2]
+                      + corner[3, 1, c3])
+                a2 = (0.0 + corner[0, 2, c0] + corner[1, 2, c1] + corner[2, 2, c2]
+                      + corner[3, 2, c3])
+                a3 = (0.0 + corner[0, 3, c0] + corner[1, 3, c1] + corner[2, 3, c2]
+                      + corner[3, 3, c3])
+                a4 = (0.0 + corner[0, 4, c0] + corner[1, 4, c1] + corner[2, 4, c2]
+                      + corner[3, 4, c3])
+                _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                            m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
 
 
 @numba.njit(**_ROW_JIT)
-def _gather_run(ju, nu, i_start, i_end, j, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
-    """Node solve of the nodes ``i_start <= i < i_end`` of node row ``ju``, any of
-    whose four cells may be missing."""
-    for i in range(i_start, i_end):
-        nd = ju * (nu + _U1) + i
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        a4 = 0.0
-        if i < nu and j < nj:  # cell (i, j), local node 0
-            c = ju * nu + i
-            a0 += corner[0, 0, c]
-            a1 += corner[0, 1, c]
-            a2 += corner[0, 2, c]
-            a3 += corner[0, 3, c]
-            a4 += corner[0, 4, c]
-        if i > _U0 and j < nj:  # cell (i-1, j), local node 1
-            c = ju * nu + i - _U1
-            a0 += corner[1, 0, c]
-            a1 += corner[1, 1, c]
-            a2 += corner[1, 2, c]
-            a3 += corner[1, 3, c]
-            a4 += corner[1, 4, c]
-        if i > _U0 and j > 0:  # cell (i-1, j-1), local node 2
-            c = (ju - _U1) * nu + i - _U1
-            a0 += corner[2, 0, c]
-            a1 += corner[2, 1, c]
-            a2 += corner[2, 2, c]
-            a3 += corner[2, 3, c]
-            a4 += corner[2, 4, c]
-        if i < nu and j > 0:  # cell (i, j-1), local node 3
-            c = (ju - _U1) * nu + i
-            a0 += corner[3, 0, c]
-            a1 += corner[3, 1, c]
-            a2 += corner[3, 2, c]
-            a3 += corner[3, 3, c]
-            a4 += corner[3, 4, c]
-        _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
-                    m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
+def _gather_run(j_lo, j_hi, nu, nju, i_start, i_end, i_step, corner, bc_kind, bc_nr, bc_nz,
+                bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z):
+    """Node solve of the nodes ``i_start, i_start + i_step, ... < i_end`` of the node rows
+    ``j_lo <= ju < j_hi`` (of ``nju + 1``), any of whose four cells may be missing."""
+    for ju in range(j_lo, j_hi):
+        for i in range(i_start, i_end, i_step):
+            nd = ju * (nu + _U1) + i
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            a4 = 0.0
+            if i < nu and ju < nju:  # cell (i, j), local node 0
+                c = ju * nu + i
+                a0 += corner[0, 0, c]
+                a1 += corner[0, 1, c]
+                a2 += corner[0, 2, c]
+                a3 += corner[0, 3, c]
+                a4 += corner[0, 4, c]
+            if i > _U0 and ju < nju:  # cell (i-1, j), local node 1
+                c = ju * nu + i - _U1
+                a0 += corner[1, 0, c]
+                a1 += corner[1, 1, c]
+                a2 += corner[1, 2, c]
+                a3 += corner[1, 3, c]
+                a4 += corner[1, 4, c]
+            if i > _U0 and ju > _U0:  # cell (i-1, j-1), local node 2
+                c = (ju - _U1) * nu + i - _U1
+                a0 += corner[2, 0, c]
+                a1 += corner[2, 1, c]
+                a2 += corner[2, 2, c]
+                a3 += corner[2, 3, c]
+                a4 += corner[2, 4, c]
+            if i < nu and ju > _U0:  # cell (i, j-1), local node 3
+                c = (ju - _U1) * nu + i
+                a0 += corner[3, 0, c]
+                a1 += corner[3, 1, c]
+                a2 += corner[3, 2, c]
+                a3 += corner[3, 3, c]
+                a4 += corner[3, 4, c]
+            _store_node(nd, a0, a1, a2, a3, a4, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz,
+                        m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -812,7 +920,7 @@ def advance_cells(ni, nj, n_blocks, axisymmetric, dt, mat, hydrodynamic, cfl, ma
     The rows are cut into ``n_blocks`` blocks of consecutive rows, one per thread (1 for the
     serial copy), so a parallel stage synchronises its threads once here rather than four
     times. Each block makes four passes over its rows: the moved nodes and cell geometry
-    (:func:`_move_row`: a cell row needs only its own node rows, which it recomputes); the
+    (:func:`_move_rows`: a cell row needs only its own node rows, which it recomputes); the
     kinematics (forces, momentum, energy, density, strain rates), pure arithmetic that LLVM
     vectorises (:func:`_kinematics_run`); the equation of state and the yield stress, whose soil
     functions (branches on the loading curve, powers, the rotation angle's sine and cosine)
@@ -824,37 +932,34 @@ def advance_cells(ni, nj, n_blocks, axisymmetric, dt, mat, hydrodynamic, cfl, ma
     for blk in prange(nb):
         j0 = blk * nj // nb
         j1 = (blk + 1) * nj // nb
-        # the last block also moves the top node row, which has no cells
-        for j in range(j0, j1 + 1 if j1 == nj else j1):
-            _move_row(_U(j), nu, j < nj, start_r, start_z, vel_r, vel_z, dt, axisymmetric,
-                      o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z, o_size)
-        runs = _vector_runs(_U0, nu)
-        for j in range(j0, j1):
-            for start, end in runs:
-                if start < end:
-                    _kinematics_run(_U(j), nu, start, end, axisymmetric, dt, node_r, node_z,
-                                    area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z,
-                                    mass, u_r, u_z, e_int, o_volume, o_u_r, o_u_z, o_e_int,
-                                    o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz)
-        for j in range(j0, j1):
-            _state_run(_U(j), nu, hydrodynamic, dt, mat, rho_star, o_volume, spin_rz, o_rho,
-                       o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin)
-        for j in range(j0, j1):
-            _response_run(_U(j), nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr,
-                          s_zz, s_rz, w_plastic, start_volume, o_volume, o_size, rate_rr,
-                          rate_zz, rate_tt, rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr,
-                          o_s_zz, o_s_rz, o_rho, o_rho_star, o_w_plastic, o_p, o_z_long,
-                          o_z_shear, o_c_long, o_shear_strength, o_dt, o_bad)
+        # one call of each pass for the block's rows (_corner_rows says why); the last block
+        # also moves the top node row, which has no cells
+        ju0 = _U(j0)
+        ju1 = _U(j1)
+        _move_rows(ju0, _U(j1 + 1) if j1 == nj else ju1, ju1, nu, start_r, start_z, vel_r,
+                   vel_z, dt, axisymmetric, o_r, o_z, o_area, o_volume, o_centre_r, o_centre_z,
+                   o_size)
+        if j1 > j0:
+            _kinematics_run(ju0, ju1, nu, _vector_runs(_U0, nu), axisymmetric, dt, node_r,
+                            node_z, area, volume, f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z,
+                            mass, u_r, u_z, e_int, o_volume, o_u_r, o_u_z, o_e_int, o_rho,
+                            rate_rr, rate_zz, rate_tt, rate_rz, spin_rz)
+        _state_run(ju0, ju1, nu, hydrodynamic, dt, mat, rho_star, o_volume, spin_rz, o_rho,
+                   o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin)
+        _response_run(ju0, ju1, nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s_zz,
+                      s_rz, w_plastic, start_volume, o_volume, o_size, rate_rr, rate_zz,
+                      rate_tt, rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz,
+                      o_rho, o_rho_star, o_w_plastic, o_p, o_z_long, o_z_shear, o_c_long,
+                      o_shear_strength, o_dt, o_bad)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _state_run(ju, nu, hydrodynamic, dt, mat, rho_star, new_volume, spin_rz, o_rho,
+def _state_run(j_lo, j_hi, nu, hydrodynamic, dt, mat, rho_star, new_volume, spin_rz, o_rho,
                o_rho_star, o_p, o_c_long, o_shear_strength, rot_cos, rot_sin):
-    """Scalar pass of :func:`advance_cells` over the cells of row ``ju``: maximum density,
-    pressure, squared bulk wave speed (in ``o_c_long`` for now), yield stress (in
-    ``o_shear_strength`` for now) and the cosine and sine of the rotation angle."""
-    for i in range(nu):
-        c = ju * nu + i
+    """Scalar pass of :func:`advance_cells` over the cells of the rows ``j_lo <= ju < j_hi``:
+    maximum density, pressure, squared bulk wave speed (in ``o_c_long`` for now), yield
+    stress (in ``o_shear_strength`` for now) and the cosine and sine of the rotation angle."""
+    for c in range(j_lo * nu, j_hi * nu):
         if not (new_volume[c] > 0.0):
             continue
         rho = o_rho[c]
@@ -869,17 +974,18 @@ def _state_run(ju, nu, hydrodynamic, dt, mat, rho_star, new_volume, spin_rz, o_r
 
 
 @numba.njit(**_ROW_JIT)
-def _response_run(ju, nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s_zz, s_rz,
+def _response_run(j_lo, j_hi, nu, hydrodynamic, dt, mat, cfl, max_volume_change, s_rr, s_zz,
+                  s_rz,
                   w_plastic, start_volume, new_volume, new_size, rate_rr, rate_zz, rate_tt,
                   rate_rz, rot_cos, rot_sin, o_u_r, o_u_z, o_s_rr, o_s_zz, o_s_rz, o_rho,
                   o_rho_star, o_w_plastic, o_p, o_z_long, o_z_shear, o_c_long, o_shear_strength,
                   o_dt, o_bad):
-    """Last pass of :func:`advance_cells` over the cells of row ``ju`` (``o_c_long`` holds the
-    squared bulk wave speed and ``o_shear_strength`` the yield stress from :func:`_state_run`).
-    A cell whose new volume is not positive gets ``o_bad = 1``, ``o_dt = 0``, ``o_rho = NaN``.
+    """Last pass of :func:`advance_cells` over the cells of the rows ``j_lo <= ju < j_hi``
+    (``o_c_long`` holds the squared bulk wave speed and ``o_shear_strength`` the yield stress
+    from :func:`_state_run`). A cell whose new volume is not positive gets ``o_bad = 1``,
+    ``o_dt = 0``, ``o_rho = NaN``.
     """
-    for i in range(nu):
-        c = ju * nu + i
+    for c in range(j_lo * nu, j_hi * nu):
         v_new = new_volume[c]
         vol_ok = v_new > 0.0
         rho = o_rho[c]
@@ -931,73 +1037,77 @@ def _corner_force(m_rr, m_rz, m_zz, b_r, b_z, vr, vz):
 
 
 @numba.njit(**_ROW_JIT)
-def _kinematics_run(ju, nu, i_start, i_end, axisymmetric, dt, node_r, node_z, area, volume,
+def _kinematics_run(j_lo, j_hi, nu, runs, axisymmetric, dt, node_r, node_z, area, volume,
                     f_s_rr, f_s_zz, f_p, corner, vel_r, vel_z, mass, u_r, u_z, e_int, new_volume,
                     o_u_r, o_u_z, o_e_int, o_rho, rate_rr, rate_zz, rate_tt, rate_rz, spin_rz):
-    """Second pass of :func:`advance_cells` over the cells ``i_start <= i < i_end`` of row
-    ``ju``: momentum, energy, density and the strain rates and spin of the step (every address
-    affine in i, no calls: LLVM vectorises it)."""
-    for i in range(i_start, i_end):
-        c = ju * nu + i
-        n0 = ju * (nu + _U1) + i
-        n1 = n0 + _U1
-        n2 = n0 + nu + _U2
-        n3 = n0 + nu + _U1
-        r0 = node_r[n0]
-        r1 = node_r[n1]
-        r2 = node_r[n2]
-        r3 = node_r[n3]
-        z0 = node_z[n0]
-        z1 = node_z[n1]
-        z2 = node_z[n2]
-        z3 = node_z[n3]
-        v0r = vel_r[n0]
-        v1r = vel_r[n1]
-        v2r = vel_r[n2]
-        v3r = vel_r[n3]
-        v0z = vel_z[n0]
-        v1z = vel_z[n1]
-        v2z = vel_z[n2]
-        v3z = vel_z[n3]
-        f0r, f0z, w0 = _corner_force(corner[0, 0, c], corner[0, 1, c], corner[0, 2, c],
-                                     corner[0, 3, c], corner[0, 4, c], v0r, v0z)
-        f1r, f1z, w1 = _corner_force(corner[1, 0, c], corner[1, 1, c], corner[1, 2, c],
-                                     corner[1, 3, c], corner[1, 4, c], v1r, v1z)
-        f2r, f2z, w2 = _corner_force(corner[2, 0, c], corner[2, 1, c], corner[2, 2, c],
-                                     corner[2, 3, c], corner[2, 4, c], v2r, v2z)
-        f3r, f3z, w3 = _corner_force(corner[3, 0, c], corner[3, 1, c], corner[3, 2, c],
-                                     corner[3, 3, c], corner[3, 4, c], v3r, v3z)
-        f_r = f0r + f1r + f2r + f3r
-        f_z = f0z + f1z + f2z + f3z
-        work = w0 + w1 + w2 + w3  # sum_p F_pc . U_p
-        # planar corner vectors (half the sum of the two adjacent edges' outward normals times
-        # their lengths): the mean velocity gradient over the quadrilateral is
-        # (1/A) sum_p U_p (x) c_p, with c_p = ((z_next - z_prev), -(r_next - r_prev)) / 2
-        a = area[c]
-        g_rr, g_rz, g_zr, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r,
-                                                    v2r, v3r, v0z, v1z, v2z, v3z, a)
-        # hoop stress of the flux state: sigma_tt = s_tt - p, s_tt = -(s_rr + s_zz)
-        sig_tt = -(f_s_rr[c] + f_s_zz[c]) - f_p[c]
-        hoop_r = -sig_tt * a if axisymmetric else 0.0
-        m = mass[c]
-        nur = u_r[c] + dt * (f_r + hoop_r) / m
-        nuz = u_z[c] + dt * f_z / m
-        o_u_r[c] = nur
-        o_u_z[c] = nuz
-        ur_mid = 0.5 * (u_r[c] + nur)
-        uz_mid = 0.5 * (u_z[c] + nuz)
-        o_e_int[c] = e_int[c] + dt * (work - f_r * ur_mid - f_z * uz_mid
-                                      + (sig_tt * a * ur_mid if axisymmetric else 0.0)) / m
-        # new density (a cell whose volume is not positive is flagged by the second pass)
-        o_rho[c] = m / new_volume[c]
-        # strain rate and spin; the hoop rate makes the trace equal to the volume rate
-        rate_rr[c] = g_rr
-        rate_zz[c] = g_zz
-        rate_rz[c] = 0.5 * (g_rz + g_zr)
-        spin_rz[c] = 0.5 * (g_rz - g_zr)
-        rate_tt[c] = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
-                                        v0z, v1z, v2z, v3z, volume[c], g_rr, g_zz)
-                      if axisymmetric else 0.0)
+    """Second pass of :func:`advance_cells` over the cells ``start <= i < end`` of each run
+    of ``runs`` of the rows ``j_lo <= ju < j_hi``: momentum, energy, density and the strain
+    rates and spin of the step (every address affine in i, no calls: LLVM vectorises it)."""
+    for ju in range(j_lo, j_hi):
+        for i_start, i_end in runs:
+            for i in range(i_start, i_end):
+                c = ju * nu + i
+                n0 = ju * (nu + _U1) + i
+                n1 = n0 + _U1
+                n2 = n0 + nu + _U2
+                n3 = n0 + nu + _U1
+                r0 = node_r[n0]
+                r1 = node_r[n1]
+                r2 = node_r[n2]
+                r3 = node_r[n3]
+                z0 = node_z[n0]
+                z1 = node_z[n1]
+                z2 = node_z[n2]
+                z3 = node_z[n3]
+                v0r = vel_r[n0]
+                v1r = vel_r[n1]
+                v2r = vel_r[n2]
+                v3r = vel_r[n3]
+                v0z = vel_z[n0]
+                v1z = vel_z[n1]
+                v2z = vel_z[n2]
+                v3z = vel_z[n3]
+                f0r, f0z, w0 = _corner_force(corner[0, 0, c], corner[0, 1, c], corner[0, 2, c],
+                                             corner[0, 3, c], corner[0, 4, c], v0r, v0z)
+                f1r, f1z, w1 = _corner_force(corner[1, 0, c], corner[1, 1, c], corner[1, 2, c],
+                                             corner[1, 3, c], corner[1, 4, c], v1r, v1z)
+                f2r, f2z, w2 = _corner_force(corner[2, 0, c], corner[2, 1, c], corner[2, 2, c],
+                                             corner[2, 3, c], corner[2, 4, c], v2r, v2z)
+                f3r, f3z, w3 = _corner_force(corner[3, 0, c], corner[3, 1, c], corner[3, 2, c],
+                                             corner[3, 3, c], corner[3, 4, c], v3r, v3z)
+                f_r = f0r + f1r + f2r + f3r
+                f_z = f0z + f1z + f2z + f3z
+                work = w0 + w1 + w2 + w3  # sum_p F_pc . U_p
+                # planar corner vectors (half the sum of the two adjacent edges' outward
+                # normals times their lengths): the mean velocity gradient over the
+                # quadrilateral is (1/A) sum_p U_p (x) c_p, with
+                # c_p = ((z_next - z_prev), -(r_next - r_prev)) / 2
+                a = area[c]
+                g_rr, g_rz, g_zr, g_zz = _velocity_gradient(r0, r1, r2, r3, z0, z1, z2, z3,
+                                                            v0r, v1r, v2r, v3r, v0z, v1z, v2z,
+                                                            v3z, a)
+                # hoop stress of the flux state: sigma_tt = s_tt - p, s_tt = -(s_rr + s_zz)
+                sig_tt = -(f_s_rr[c] + f_s_zz[c]) - f_p[c]
+                hoop_r = -sig_tt * a if axisymmetric else 0.0
+                m = mass[c]
+                nur = u_r[c] + dt * (f_r + hoop_r) / m
+                nuz = u_z[c] + dt * f_z / m
+                o_u_r[c] = nur
+                o_u_z[c] = nuz
+                ur_mid = 0.5 * (u_r[c] + nur)
+                uz_mid = 0.5 * (u_z[c] + nuz)
+                o_e_int[c] = e_int[c] + dt * (work - f_r * ur_mid - f_z * uz_mid
+                                              + (sig_tt * a * ur_mid if axisymmetric else 0.0)) / m
+                # new density (a cell whose volume is not positive is flagged by the second pass)
+                o_rho[c] = m / new_volume[c]
+                # strain rate and spin; the hoop rate makes the trace equal to the volume rate
+                rate_rr[c] = g_rr
+                rate_zz[c] = g_zz
+                rate_rz[c] = 0.5 * (g_rz + g_zr)
+                spin_rz[c] = 0.5 * (g_rz - g_zr)
+                rate_tt[c] = (_hoop_strain_rate(r0, r1, r2, r3, z0, z1, z2, z3, v0r, v1r, v2r, v3r,
+                                                v0z, v1z, v2z, v3z, volume[c], g_rr, g_zz)
+                              if axisymmetric else 0.0)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
