@@ -48,13 +48,14 @@ from soilpen.solver.kernels import (
     _U,
     _U0,
     _U1,
-    _U2,
     _cell_slopes,
     _corner_terms,
     _gather_rows,
     _hoop_strain_rate,
+    _neighbour_offsets,
     _quad_area_volume,
     _serial_twin,
+    _stencil,
     _vector_runs,
     _velocity_gradient,
 )
@@ -180,24 +181,11 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
     shorter than about 100 cells scalar."""
     j_lo, j_hi, nu, runs, read_l, read_r, has_d, has_u = run
     half_dt, axisymmetric, second_order, soil, cinf2, hydrodynamic, a_ad, b_ad = opts
-    off_l = _U1 if read_l else _U0
-    off_r = _U1 if read_r else _U0
-    off_d = nu if has_d else _U0
-    off_u = nu if has_u else _U0
+    offsets = _neighbour_offsets(nu, read_l, read_r, has_d, has_u)
     for ju in range(j_lo, j_hi):
         for i_start, i_end in runs:
             for i in range(i_start, i_end):
-                c = ju * nu + i
-                has_l = i > _U0
-                has_r = i < nu - _U1
-                cl = c - off_l
-                cr_ = c + off_r
-                cd = c - off_d
-                cu = c + off_u
-                n0 = ju * (nu + _U1) + i
-                n1 = n0 + _U1
-                n2 = n0 + nu + _U2
-                n3 = n0 + nu + _U1
+                c, has_l, has_r, cl, cr_, cd, cu, n0, n1, n2, n3 = _stencil(ju, nu, i, offsets)
                 r0 = node_r[n0]
                 r1 = node_r[n1]
                 r2 = node_r[n2]

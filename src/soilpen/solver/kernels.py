@@ -500,6 +500,27 @@ def nodal_fluxes(ni, nj, n_blocks, node_r, node_z, axisymmetric, u_r, u_z, s_rr,
                      m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _neighbour_offsets(nu, read_l, read_r, has_d, has_u):
+    """Index offsets of a cell's left, right, lower and upper neighbours in a run: 1, 1, ni, ni
+    where the neighbour is read, 0 (the cell itself) where it does not exist
+    (:func:`_corner_run`)."""
+    return (_U1 if read_l else _U0, _U1 if read_r else _U0, nu if has_d else _U0,
+            nu if has_u else _U0)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _stencil(ju, nu, i, offsets):
+    """Cell ``(i, ju)`` of a run: its index, whether its left and right neighbours are in the
+    row, the indices its four neighbours are read at (``offsets``:
+    :func:`_neighbour_offsets`) and its four nodes (counter-clockwise from the lower left)."""
+    off_l, off_r, off_d, off_u = offsets
+    c = ju * nu + i
+    n0 = ju * (nu + _U1) + i
+    return (c, i > _U0, i < nu - _U1, c - off_l, c + off_r, c - off_d, c + off_u, n0, n0 + _U1,
+            n0 + nu + _U2, n0 + nu + _U1)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _corner_rows(j0, j1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
                  z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
@@ -582,24 +603,11 @@ def _corner_run(j_lo, j_hi, nu, runs, read_l, read_r, has_d, has_u, axisymmetric
     or last cell; otherwise at c), and used where they are in the row (i > 0, i < ni - 1). All
     array reads and writes are here and the per-cell arithmetic (:func:`_corner_cell`) takes
     and returns numbers only."""
-    off_l = _U1 if read_l else _U0
-    off_r = _U1 if read_r else _U0
-    off_d = nu if has_d else _U0
-    off_u = nu if has_u else _U0
+    offsets = _neighbour_offsets(nu, read_l, read_r, has_d, has_u)
     for ju in range(j_lo, j_hi):
         for i_start, i_end in runs:
             for i in range(i_start, i_end):
-                c = ju * nu + i
-                has_l = i > _U0
-                has_r = i < nu - _U1
-                cl = c - off_l
-                cr_ = c + off_r
-                cd = c - off_d
-                cu = c + off_u
-                n0 = ju * (nu + _U1) + i
-                n1 = n0 + _U1
-                n2 = n0 + nu + _U2
-                n3 = n0 + nu + _U1
+                c, has_l, has_r, cl, cr_, cd, cu, n0, n1, n2, n3 = _stencil(ju, nu, i, offsets)
                 # tuples: a call with more than ~30 arguments is compiled to CALL_FUNCTION_EX,
                 # which numba cannot inline
                 res = _corner_cell(
