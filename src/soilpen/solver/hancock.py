@@ -50,11 +50,14 @@ from soilpen.solver.kernels import (
     _U1,
     _cell_slopes,
     _corner_terms,
+    _edge_row_runs,
     _gather_rows,
     _hoop_strain_rate,
     _neighbour_offsets,
     _quad_area_volume,
+    _quad_values,
     _serial_twin,
+    _split_rows,
     _stencil,
     _vector_runs,
     _velocity_gradient,
@@ -118,14 +121,9 @@ def _one_step_rows(j0, j1, ni, nj, opts, nodes, cells, outs, corner):
     """The cell rows ``j0 <= j < j1`` of :func:`one_step_fluxes`: the grid's first and last
     rows one by one (:func:`_one_step_row`), the rows between them in one call of the row
     function (``kernels._corner_rows`` says why)."""
-    ja = j0
-    jb = j1
-    if ja == 0 and jb > 0:
+    first, ja, jb, last = _split_rows(j0, j1, nj)
+    if first:
         _one_step_row(0, ni, nj, opts, nodes, cells, outs, corner)
-        ja = 1
-    last = jb == nj and jb > ja
-    if last:
-        jb = nj - 1
     if jb > ja:
         nu = _U(ni)
         _one_step_call((_U(ja), _U(jb), nu, _vector_runs(_U0, nu), True, True, True, True),
@@ -139,22 +137,11 @@ def _one_step_row(j, ni, nj, opts, nodes, cells, outs, corner):
     """Row ``j`` of :func:`one_step_fluxes`, any row, cut into runs as ``kernels._corner_row``
     cuts it (one run whose first and last cells read across the row's end and ignore what they
     read; the grid's first and last cells alone)."""
-    nu = _U(ni)
-    has_d = j > 0
-    has_u = j < nj - 1
     ju = _U(j)
-    end = ju + _U1
-    lo = _U1 if j == 0 else _U0
-    hi = nu - _U1 if j == nj - 1 else nu
-    if lo > _U0:
-        _one_step_call((ju, end, nu, ((_U0, _U1), (_U1, _U1)), False, ni > 1 or nj > 1, has_d,
-                        has_u), opts, nodes, cells, outs, corner)
-    if lo < hi:
-        _one_step_call((ju, end, nu, _vector_runs(lo, hi), True, True, has_d, has_u), opts,
-                       nodes, cells, outs, corner)
-    if hi < nu and hi >= lo:
-        _one_step_call((ju, end, nu, ((hi, nu), (nu, nu)), ju * nu + hi > _U0, False, has_d,
-                        has_u), opts, nodes, cells, outs, corner)
+    for runs, read_l, read_r in _edge_row_runs(j, ni, nj):
+        if runs[0][0] < runs[0][1]:
+            _one_step_call((ju, ju + _U1, _U(ni), runs, read_l, read_r, j > 0, j < nj - 1),
+                           opts, nodes, cells, outs, corner)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -186,22 +173,9 @@ def _one_step_run(run, opts, node_r, node_z, prev_vel_r, prev_vel_z, u_r, u_z, s
         for i_start, i_end in runs:
             for i in range(i_start, i_end):
                 c, has_l, has_r, cl, cr_, cd, cu, n0, n1, n2, n3 = _stencil(ju, nu, i, offsets)
-                r0 = node_r[n0]
-                r1 = node_r[n1]
-                r2 = node_r[n2]
-                r3 = node_r[n3]
-                z0 = node_z[n0]
-                z1 = node_z[n1]
-                z2 = node_z[n2]
-                z3 = node_z[n3]
-                v0r = prev_vel_r[n0]
-                v1r = prev_vel_r[n1]
-                v2r = prev_vel_r[n2]
-                v3r = prev_vel_r[n3]
-                v0z = prev_vel_z[n0]
-                v1z = prev_vel_z[n1]
-                v2z = prev_vel_z[n2]
-                v3z = prev_vel_z[n3]
+                r0, r1, r2, r3, z0, z1, z2, z3 = _quad_values(node_r, node_z, n0, n1, n2, n3)
+                v0r, v1r, v2r, v3r, v0z, v1z, v2z, v3z = _quad_values(prev_vel_r, prev_vel_z,
+                                                                      n0, n1, n2, n3)
                 pc = p[c]
                 srr0 = s_rr[c]
                 szz0 = s_zz[c]

@@ -521,6 +521,40 @@ def _stencil(ju, nu, i, offsets):
             n0 + nu + _U2, n0 + nu + _U1)
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _quad_values(a, b, n0, n1, n2, n3):
+    """``a`` and ``b`` (node positions or velocities) at a cell's four nodes: a0..a3, b0..b3."""
+    return a[n0], a[n1], a[n2], a[n3], b[n0], b[n1], b[n2], b[n3]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _split_rows(j0, j1, n_rows):
+    """The rows ``j0 <= j < j1`` of a block as (first, ja, jb, last): whether it holds the grid's
+    first row (0) and its last (``n_rows - 1``), which have runs of their own, and the rows
+    ``ja <= j < jb`` between them, one call of a row function (:func:`_corner_rows`)."""
+    first = j0 == 0 and j1 > 0
+    ja = 1 if first else j0
+    last = j1 == n_rows and j1 > ja
+    return first, ja, n_rows - 1 if last else j1, last
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _edge_row_runs(j, ni, nj):
+    """The runs of cell row ``j`` as three ``(runs, read_l, read_r)``: the grid's first cell
+    alone, the row's run whose first and last cells read across the row's end (its two runs,
+    :func:`_vector_runs`), the grid's last cell alone; ``runs`` starts empty where there is
+    none. Where the neighbour is read, see :func:`_corner_row`."""
+    nu = _U(ni)
+    lo = _U1 if j == 0 else _U0  # cells before lo: offset 0 to the left
+    hi = nu - _U1 if j == nj - 1 else nu  # cells from hi on: offset 0 to the right
+    empty = ((nu, nu), (nu, nu))
+    first_cell = ((_U0, _U1), (_U1, _U1)) if lo > _U0 else empty
+    row = _vector_runs(lo, hi) if lo < hi else empty
+    last_cell = ((hi, nu), (nu, nu)) if hi < nu and hi >= lo else empty
+    return ((first_cell, False, ni > 1 or nj > 1), (row, True, True),
+            (last_cell, _U(j) * nu + hi > _U0, False))
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _corner_rows(j0, j1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
                  z_long, z_shear, shear_strength, second_order, rho, rho_star, mat, prev_vel_r,
@@ -530,16 +564,11 @@ def _corner_rows(j0, j1, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s
     row function. A call costs about 180 ns before its first cell (Zen 5; its two hundred
     arguments), as much as two cells: one call a row and run cost 4-6 ns per cell at 50-100
     cells a row (docs/solver.md, "Performance")."""
-    ja = j0
-    jb = j1
-    if ja == 0 and jb > 0:
+    first, ja, jb, last = _split_rows(j0, j1, nj)
+    if first:
         _corner_row(0, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s_rz, p,
                     z_long, z_shear, shear_strength, second_order, rho, rho_star, mat,
                     prev_vel_r, prev_vel_z, corner)
-        ja = 1
-    last = jb == nj and jb > ja
-    if last:
-        jb = nj - 1
     if jb > ja:
         nu = _U(ni)
         _corner_run(_U(ja), _U(jb), nu, _vector_runs(_U0, nu), True, True, True, True,
@@ -567,30 +596,15 @@ def _corner_row(j, ni, nj, node_r, node_z, axisymmetric, u_r, u_z, s_rr, s_zz, s
     # left or right neighbour is read at c - 1 or c + 1 all the same (the last cell of the row
     # below, the first of the row above) and ignored (the flags i > 0, i < ni - 1). Only the
     # grid's first and last cells, where c - 1 or c + 1 does not exist, are runs of their own,
-    # with the offset 0. Three runs a row, as before, cost 13 ns per cell at m = 20 (the first
-    # and last cells scalar, 200 ns each, and two more calls).
-    nu = _U(ni)
-    has_d = j > 0
-    has_u = j < nj - 1
+    # with the offset 0 (:func:`_edge_row_runs`). Three runs a row, as before, cost 13 ns per
+    # cell at m = 20 (the first and last cells scalar, 200 ns each, and two more calls).
     ju = _U(j)
-    rows_end = ju + _U1
-    lo = _U1 if j == 0 else _U0  # cells before lo: offset 0 to the left
-    hi = nu - _U1 if j == nj - 1 else nu  # cells from hi on: offset 0 to the right
-    if lo > _U0:
-        _corner_run(ju, rows_end, nu, ((_U0, _U1), (_U1, _U1)), False, ni > 1 or nj > 1, has_d,
-                    has_u, axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
-                    u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
-                    prev_vel_r, prev_vel_z, corner)
-    if lo < hi:
-        _corner_run(ju, rows_end, nu, _vector_runs(lo, hi), True, True, has_d, has_u,
-                    axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z,
-                    s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
-                    prev_vel_r, prev_vel_z, corner)
-    if hi < nu and hi >= lo:
-        _corner_run(ju, rows_end, nu, ((hi, nu), (nu, nu)), ju * nu + hi > _U0, False, has_d,
-                    has_u, axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r,
-                    u_z, s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
-                    prev_vel_r, prev_vel_z, corner)
+    for runs, read_l, read_r in _edge_row_runs(j, ni, nj):
+        if runs[0][0] < runs[0][1]:
+            _corner_run(ju, ju + _U1, _U(ni), runs, read_l, read_r, j > 0, j < nj - 1,
+                        axisymmetric, second_order, soil, a_ad, b_ad, node_r, node_z, u_r, u_z,
+                        s_rr, s_zz, s_rz, p, z_long, z_shear, shear_strength, rho, rho_star,
+                        prev_vel_r, prev_vel_z, corner)
 
 
 @numba.njit(**_ROW_JIT)
@@ -787,15 +801,10 @@ def _gather_rows(j_lo, j_hi, ni, nj, corner, bc_kind, bc_nr, bc_nz, bc_ur, bc_uz
     node is one call for all the rows (:func:`_corner_rows` says why)."""
     nu = _U(ni)
     nju = _U(nj)
-    ja = j_lo
-    jb = j_hi
-    if ja == 0 and jb > 0:
+    first, ja, jb, last = _split_rows(j_lo, j_hi, nj + 1)
+    if first:
         _gather_run(_U0, _U1, nu, nju, _U0, nu + _U1, _U1, corner, bc_kind, bc_nr, bc_nz,
                     bc_ur, bc_uz, m_rr, m_rz, m_zz, b_r, b_z, vel_r, vel_z, force_r, force_z)
-        ja = 1
-    last = jb == nj + 1 and jb > ja
-    if last:
-        jb = nj
     if jb > ja:
         # the first and last node of each row (nu apart), then the nodes between them
         _gather_run(_U(ja), _U(jb), nu, nju, _U0, nu + _U1, nu, corner, bc_kind, bc_nr, bc_nz,
@@ -1059,22 +1068,9 @@ def _kinematics_run(j_lo, j_hi, nu, runs, axisymmetric, dt, node_r, node_z, area
                 n1 = n0 + _U1
                 n2 = n0 + nu + _U2
                 n3 = n0 + nu + _U1
-                r0 = node_r[n0]
-                r1 = node_r[n1]
-                r2 = node_r[n2]
-                r3 = node_r[n3]
-                z0 = node_z[n0]
-                z1 = node_z[n1]
-                z2 = node_z[n2]
-                z3 = node_z[n3]
-                v0r = vel_r[n0]
-                v1r = vel_r[n1]
-                v2r = vel_r[n2]
-                v3r = vel_r[n3]
-                v0z = vel_z[n0]
-                v1z = vel_z[n1]
-                v2z = vel_z[n2]
-                v3z = vel_z[n3]
+                r0, r1, r2, r3, z0, z1, z2, z3 = _quad_values(node_r, node_z, n0, n1, n2, n3)
+                v0r, v1r, v2r, v3r, v0z, v1z, v2z, v3z = _quad_values(vel_r, vel_z, n0, n1, n2,
+                                                                      n3)
                 f0r, f0z, w0 = _corner_force(corner[0, 0, c], corner[0, 1, c], corner[0, 2, c],
                                              corner[0, 3, c], corner[0, 4, c], v0r, v0z)
                 f1r, f1z, w1 = _corner_force(corner[1, 0, c], corner[1, 1, c], corner[1, 2, c],
